@@ -14,7 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.optimize import brentq
 
 from .curves import (
     FL_ACTIVE_EXPONENT,
@@ -482,13 +481,13 @@ def _exact_fv_step(
     return -r
 
 
-def isometric_fiber_length(
-    p: MuscleTendonParameters, l_mtu: float, activation: float, tol: float = 1e-13
-) -> float:
+def isometric_fiber_length(p: MuscleTendonParameters, l_mtu: float, activation: float) -> float:
     """CE length (m) at which a fiber at rest (V_CE = 0) balances the SEE: F_SEE(L_MTU - L) = F_CE(a, L, 0).
 
-    The starting state of a forward run. Solved by Brent's method on L in (0, L_MTU - L_SEE0], where
-    the residual changes sign (the SEE is slack at the upper end while the fiber still pulls).
+    The starting state of a forward run. Solved by bisection to the last bit on L in
+    (0, L_MTU - L_SEE0], where the residual changes sign (the SEE is slack at the upper end while the
+    fiber still pulls). Bisection rather than a faster root finder because its result is fixed by the
+    residual alone: the C playback (mtu_callbacks.c) runs the same steps and gets the same double.
     """
     def residual(l_ce: float) -> float:
         # scalar S1 at V_CE = 0 (fV = 1) against the scalar SEE law: this runs once per forward stride
@@ -508,6 +507,17 @@ def isometric_fiber_length(
     y = _SEE_Q * (activation + _FL_P_SCALE * math.exp(_FL_P_RATE * (hi / p.l_ce0 - 1.0)))
     max_stretch = p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
     lo = max(lo, hi - max_stretch * (1.0 + 1e-9) - 1e-12)
-    if residual(lo) <= 0.0:
+    r_lo = residual(lo)
+    if r_lo <= 0.0:
         return lo
-    return float(brentq(residual, lo, hi, xtol=tol, rtol=4.0 * np.finfo(float).eps))
+    r_hi = residual(hi)
+    while True:
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
+        r = residual(mid)
+        if r > 0.0:
+            lo, r_lo = mid, r
+        else:
+            hi, r_hi = mid, r
+    return lo if abs(r_lo) <= abs(r_hi) else hi

@@ -29,6 +29,7 @@ from .actuator import default_implementation, installed_callbacks
 from .clutch import ClutchTiming, clutch_from_stride
 from .data import StrainProfile, StrideData, load_moore2015, synthetic_soleus_strain
 from .model import ShankFootModel, moment_arm
+from .native import PLAYBACK_RECORDS
 from .mtu import (
     activation_from_force,
     isometric_fiber_length,
@@ -174,10 +175,8 @@ def run_stride(
     elif mode is DrivingMode.ACTIVATION:
         if activation is None:
             raise ValueError("mode 'activation' needs activation= (array over the time base or callable of t)")
+        # demand beyond the muscle's range saturates (a in [0, 1], in the playback loop) and is reported
         a_in = _sampled(activation, t, "activation")
-        # demand beyond the muscle's range saturates (a in [0, 1]) and is reported, not passed on
-        clipped_input = (a_in < 0.0) | (a_in > 1.0)
-        a_in = np.clip(a_in, 0.0, 1.0)
     else:
         if target_force_n is None:
             raise ValueError("mode 'track' needs target_force_n= (array over the time base or callable of t)")
@@ -195,19 +194,13 @@ def run_stride(
 
     data = mujoco.MjData(model)
     n = t.size
-    out: dict[str, np.ndarray] = {}
-    clipped = clipped_input if a_in is not None else np.zeros(n, dtype=bool)
     aid, adr, ten, qa, da = m.actuator_id, m.act_adr, m.mtu_tendon_id, m.qpos_adr, m.dof_adr
-
-    if l_ce_prescribed is None:
-        data.qpos[qa] = q[0]
-        mujoco.mj_fwdPosition(model, data)
-        if l_ce_initial is not None:
-            data.act[adr] = l_ce_initial
-        elif a_in is not None:
-            data.act[adr] = isometric_fiber_length(p, float(data.ten_length[ten]), float(a_in[0]))
-        else:
-            data.act[adr] = float(data.ten_length[ten] - tendon_length(p, f_target[0]))
+    # the CE length at the start (strain mode sets it every step): given, or in equilibrium with the
+    # first input (activation: the fiber at rest against the tendon; track: the tendon carrying F*)
+    start = None if l_ce_prescribed is not None or l_ce_initial is not None else (
+        "isometric" if a_in is not None else "tendon")
+    if l_ce_initial is not None:
+        data.act[adr] = l_ce_initial
 
     loop = _playback_loop(callbacks, _loop)
     with installed_callbacks(callbacks):
@@ -215,18 +208,25 @@ def run_stride(
             # the same loop in C (mjmtu.native.play_stride), step for step: no Python per step
             from .native import play_stride
 
-            inputs = next(x for x in (l_ce_prescribed, a_in, f_target) if x is not None)
             played = play_stride(
-                model, data, mode.value, q, qd, inputs, actuator=aid, act_adr=adr, mtu_tendon=ten,
-                qpos_adr=qa, dof_adr=da, exo_tendon=m.exo_tendon_id, exo_stiffness=exo_stiffness,
+                model, data, mode.value, q, qd, next(x for x in (l_ce_prescribed, a_in, f_target) if x is not None),
+                actuator=aid, act_adr=adr, mtu_tendon=ten, qpos_adr=qa, dof_adr=da, exo_tendon=m.exo_tendon_id,
+                exo_stiffness=exo_stiffness, start=start,
             )
-            played_clipped = played.pop("clipped")
-            if a_in is None:
-                clipped = played_clipped
-            out.update(played)
+            records, clipped, nonfinite_step = played.records, played.clipped, played.nonfinite_step
         else:
             # the readable reference loop
-            out = {k: np.empty(n) for k in ("l_mtu", "arm", "l_ce", "act_dot", "force", "qfrc_spring", "ctrl")}
+            clipped = np.zeros(n, dtype=bool)
+            if a_in is not None:
+                a_in, clipped = np.clip(a_in, 0.0, 1.0), (a_in < 0.0) | (a_in > 1.0)
+            if start is not None:
+                data.qpos[qa] = q[0]
+                mujoco.mj_fwdPosition(model, data)
+                l_mtu0 = float(data.ten_length[ten])
+                data.act[adr] = (isometric_fiber_length(p, l_mtu0, float(a_in[0])) if start == "isometric"
+                                 else l_mtu0 - float(tendon_length(p, f_target[0])))
+            records = np.empty((len(PLAYBACK_RECORDS), n))
+            rec = dict(zip(PLAYBACK_RECORDS, records))
             for k in range(n):
                 data.qpos[qa] = q[k]
                 data.qvel[da] = qd[k]
@@ -239,41 +239,42 @@ def run_stride(
                     data.ctrl[aid] = a_in[k]
                 else:
                     data.ctrl[aid], clipped[k] = _track_activation(m, model, data, f_target[min(k + 1, n - 1)], dt)
-                out["l_ce"][k] = data.act[adr]
-                out["ctrl"][k] = data.ctrl[aid]
+                rec["l_ce"][k] = data.act[adr]
+                rec["ctrl"][k] = data.ctrl[aid]
                 mujoco.mj_step(model, data)
-                out["l_mtu"][k] = data.ten_length[ten]
-                out["arm"][k] = moment_arm(m, data)
-                out["act_dot"][k] = data.act_dot[adr]
-                out["force"][k] = -data.actuator_force[aid]
-                out["qfrc_spring"][k] = data.qfrc_spring[da]
+                rec["l_mtu"][k] = data.ten_length[ten]
+                rec["arm"][k] = moment_arm(m, data)
+                rec["v_ce"][k] = -data.act_dot[adr]
+                rec["force"][k] = -data.actuator_force[aid]
+                rec["moment_exo"][k] = -data.qfrc_spring[da]
+            np.subtract(rec["l_mtu"], rec["l_ce"], out=rec["l_see"])
+            np.multiply(rec["force"], rec["arm"], out=rec["moment_muscle"])
+            nonfinite_step = _first_nonfinite_step(records)
 
-    _check_finite(t, out)
-    l_ce = out["l_ce"]
+    out = dict(zip(PLAYBACK_RECORDS, records))
+    if nonfinite_step >= 0:
+        raise _nonfinite_error(t, out, nonfinite_step)
     if mode is DrivingMode.STRAIN:
         v_ce = -p.l_ce0 * strain.rate_at(percent) * 100.0 / stride.duration_s
-    else:
-        v_ce = -out["act_dot"]
-    force = out["force"]
-    if mode is DrivingMode.STRAIN:
-        solved = activation_from_force(p, force, l_ce, v_ce)
+        solved = activation_from_force(p, out["force"], out["l_ce"], v_ce)
         act, infeasible = solved.activation, solved.infeasible
     else:
-        act, infeasible = out["ctrl"], clipped
+        v_ce, act, infeasible = out["v_ce"], out["ctrl"], clipped
+    # the kinematics and the data moment are the stride's cached (read-only) arrays, not copies
     return StrideResult(
-        time_s=t.copy(),
+        time_s=t,
         percent_stride=percent,
-        ankle_angle_rad=q.copy(),
+        ankle_angle_rad=q,
         l_mtu_m=out["l_mtu"],
         moment_arm_m=out["arm"],
-        l_ce_m=l_ce,
+        l_ce_m=out["l_ce"],
         v_ce_m_s=v_ce,
-        l_see_m=out["l_mtu"] - l_ce,
-        force_n=force,
+        l_see_m=out["l_see"],
+        force_n=out["force"],
         activation=act,
-        moment_muscle_nm=force * out["arm"],
-        moment_exo_nm=-out["qfrc_spring"],
-        moment_net_nm=moment_net.copy(),
+        moment_muscle_nm=out["moment_muscle"],
+        moment_exo_nm=out["moment_exo"],
+        moment_net_nm=moment_net,
         activation_infeasible=infeasible,
         mode=mode.value,
         source=stride.source,
@@ -333,11 +334,14 @@ def _track_activation(
     return a_clipped, bool(a_clipped != a)
 
 
-def _check_finite(t: np.ndarray, out: dict[str, np.ndarray]) -> None:
-    # a NaN or inf anywhere in the state reaches the CE length and the force within a step
-    if np.isfinite(out["l_ce"]).all() and np.isfinite(out["force"]).all() and np.isfinite(out["act_dot"]).all():
-        return
-    bad = ~np.isfinite(np.column_stack(list(out.values()))).all(axis=1)
-    k = int(np.flatnonzero(bad)[0])
+def _first_nonfinite_step(records: np.ndarray) -> int:
+    """The first step whose L_CE, V_CE or force is not finite, or -1: a NaN or inf anywhere in the
+    state reaches those within a step (the C playback finds it as it plays)."""
+    rows = [PLAYBACK_RECORDS.index(name) for name in ("l_ce", "v_ce", "force")]
+    bad = ~np.isfinite(records[rows]).all(axis=0)
+    return int(np.argmax(bad)) if bad.any() else -1
+
+
+def _nonfinite_error(t: np.ndarray, out: dict[str, np.ndarray], k: int) -> SimulationError:
     state = ", ".join(f"{name}={vals[k]:.6g}" for name, vals in out.items())
-    raise SimulationError(f"non-finite simulation state at t = {t[k]:.4f} s (step {k}): {state}")
+    return SimulationError(f"non-finite simulation state at t = {t[k]:.4f} s (step {k}): {state}")

@@ -228,7 +228,7 @@ def test_play_bare_is_the_same_loop_without_callbacks(need_native, model, stride
         assert bare["l_mtu"][k] == ref.ten_length[model.mtu_tendon_id]
         assert bare["force"][k] == -ref.actuator_force[model.actuator_id]
     np.testing.assert_array_equal(bare["ctrl"], a)
-    assert np.all(bare["act_dot"] == 0.0)  # no dyn callback: the CE does not move
+    assert np.all(bare["v_ce"] == 0.0)  # no dyn callback: the CE does not move
     with installed_callbacks("native"):
         with pytest.raises(RuntimeError, match="no actuator callbacks"):
             native.play_bare(model, q, qd)

@@ -84,6 +84,25 @@ def test_stride_track_mode_native_equals_python(need_native, shank_foot, strain_
     np.testing.assert_array_equal(fast.activation_infeasible, ref.activation_infeasible)
 
 
+def test_stride_start_and_every_column_native_equal_python(need_native, shank_foot, strain_stride):
+    """The C playback computes the initial CE length (same bisection as mtu.isometric_fiber_length:
+    the same double), clips the activation input and derives every column of the result; all of it
+    agrees with the Python loop. The input leaves [0, 1] on purpose: the clipped points are reported."""
+    a = 1.5 * strain_stride.activation - 0.05
+    assert a.min() < 0.0 and a.max() > 1.0
+    ref = run_stride(shank_foot, mode="activation", activation=a, callbacks="python")
+    fast = run_stride(shank_foot, mode="activation", activation=a, callbacks="native")
+    assert fast.l_ce_m[0] == ref.l_ce_m[0]
+    np.testing.assert_array_equal(fast.activation, ref.activation)
+    np.testing.assert_array_equal(fast.activation_infeasible, (a < 0.0) | (a > 1.0))
+    names, fast_table = fast.table()
+    _, ref_table = ref.table()
+    for k, name in enumerate(names):
+        assert _relative_error(fast_table[:, k], ref_table[:, k]) <= 1e-10, name
+    np.testing.assert_array_equal(fast.l_see_m, fast.l_mtu_m - fast.l_ce_m)
+    np.testing.assert_array_equal(fast.moment_muscle_nm, fast.force_n * fast.moment_arm_m)
+
+
 # ---- state-level agreement through MuJoCo -----------------------------------------------------------
 
 

@@ -36,6 +36,7 @@ import ctypes
 import importlib.machinery
 import os
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterator
 
@@ -50,6 +51,7 @@ __all__ = [
     "built_against_version",
     "play_stride",
     "play_bare",
+    "Playback",
     "backward_euler_step",
 ]
 
@@ -69,6 +71,7 @@ _loaded: ctypes.CDLL | None = None
 #: symbols an up-to-date library exports
 _REQUIRED_SYMBOLS = (
     "mjmtu_act_gain", "mjmtu_act_bias", "mjmtu_act_dyn", "mjmtu_play_stride", "mjmtu_playback_size",
+    "mjmtu_playback_records",
     "mjmtu_fiber_length_backward_euler",
 )
 
@@ -76,13 +79,15 @@ _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
 
 class _Playback(ctypes.Structure):
-    """ctypes mirror of ``mjmtu_playback`` in mtu_callbacks.c (same fields, same order)."""
+    """ctypes mirror of ``mjmtu_playback`` in mtu_callbacks.c (same fields, same order). Pointers are
+    plain addresses (c_void_p): setting one from ``ndarray.ctypes.data`` is the cheapest way in."""
 
     _fields_ = [
         ("step", ctypes.c_void_p),
         ("fwd_position", ctypes.c_void_p),
         ("fwd_velocity", ctypes.c_void_p),
         ("mode", ctypes.c_int),
+        ("start", ctypes.c_int),
         ("n", ctypes.c_int),
         ("actuator", ctypes.c_int),
         ("act_adr", ctypes.c_int),
@@ -90,25 +95,26 @@ class _Playback(ctypes.Structure):
         ("exo_tendon", ctypes.c_int),
         ("qpos_adr", ctypes.c_int),
         ("dof_adr", ctypes.c_int),
-        ("q", _DOUBLE_P),
-        ("qd", _DOUBLE_P),
-        ("exo_stiffness", _DOUBLE_P),
-        ("input", _DOUBLE_P),
-        ("l_ce", _DOUBLE_P),
-        ("ctrl", _DOUBLE_P),
-        ("l_mtu", _DOUBLE_P),
-        ("arm", _DOUBLE_P),
-        ("act_dot", _DOUBLE_P),
-        ("force", _DOUBLE_P),
-        ("qfrc_spring", _DOUBLE_P),
-        ("clipped", ctypes.POINTER(ctypes.c_uint8)),
+        ("nonfinite_step", ctypes.c_int),
+        ("q", ctypes.c_void_p),
+        ("qd", ctypes.c_void_p),
+        ("exo_stiffness", ctypes.c_void_p),
+        ("input", ctypes.c_void_p),
+        ("records", ctypes.c_void_p),
+        ("clipped", ctypes.c_void_p),
     ]
 
 
 #: the playback modes of mjmtu_play_stride (stride.DrivingMode values)
 _MODES = {"strain": 0, "activation": 1, "track": 2}
-#: the per-step records of a playback, in the names run_stride uses
-PLAYBACK_RECORDS = ("l_ce", "ctrl", "l_mtu", "arm", "act_dot", "force", "qfrc_spring")
+#: how the CE length starts (mjmtu_play_stride's start): as found in data, the isometric fiber at the
+#: first activation (mtu.isometric_fiber_length), or the tendon carrying the first target tension
+_STARTS = {None: 0, "isometric": 1, "tendon": 2}
+#: the per-step records of a playback, the rows of its record array (mtu_callbacks.c's MJMTU_REC_*):
+#: L_CE (m) and ctrl before the step; MTU length (m), moment arm (m), CE velocity -act_dot (m/s,
+#: shortening positive), MTU tension -actuator_force (N), SEE length L_MTU - L_CE (m), muscle moment
+#: force·arm (N·m) and exo moment -qfrc_spring (N·m), both plantarflexor positive, from the step
+PLAYBACK_RECORDS = ("l_ce", "ctrl", "l_mtu", "arm", "v_ce", "force", "l_see", "moment_muscle", "moment_exo")
 
 
 def library_path() -> Path | None:
@@ -180,6 +186,12 @@ def _open() -> ctypes.CDLL:
             f"mjmtu native library at {path} does not match this mjmtu (playback record of "
             f"{int(lib.mjmtu_playback_size())} bytes, expected {ctypes.sizeof(_Playback)}); {_BUILD_HINT}"
         )
+    lib.mjmtu_playback_records.restype, lib.mjmtu_playback_records.argtypes = ctypes.c_int, ()
+    if int(lib.mjmtu_playback_records()) != len(PLAYBACK_RECORDS):
+        raise RuntimeError(
+            f"mjmtu native library at {path} records {int(lib.mjmtu_playback_records())} values per step, "
+            f"this mjmtu expects {len(PLAYBACK_RECORDS)}; {_BUILD_HINT}"
+        )
     lib.mjmtu_play_stride.restype = ctypes.c_int
     lib.mjmtu_play_stride.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Playback))
     solve = lib.mjmtu_fiber_length_backward_euler
@@ -188,6 +200,10 @@ def _open() -> ctypes.CDLL:
                       ctypes.POINTER(ctypes.c_int))
     _loaded = lib
     return lib
+
+
+def _address(fn) -> int:
+    return int(ctypes.cast(fn, ctypes.c_void_p).value)
 
 
 def _version_text(v: int) -> str:
@@ -279,25 +295,36 @@ def profiling_timer_disabled() -> Iterator[None]:
         cell.value = saved
 
 
-def _address(fn) -> int:
-    return int(ctypes.cast(fn, ctypes.c_void_p).value)
-
-
 _INSTALLED = (
     ("mjcb_act_gain", mujoco.get_mjcb_act_gain),
     ("mjcb_act_bias", mujoco.get_mjcb_act_bias),
     ("mjcb_act_dyn", mujoco.get_mjcb_act_dyn),
 )
 
+#: looked up once: (mj_step, mj_fwdPosition, mj_fwdVelocity) addresses and the mjcb_act_* cells of
+#: the libmujoco the bindings loaded
+_entry_points: tuple[int, int, int] | None = None
+_callback_cells: tuple[ctypes.c_void_p, ...] | None = None
 
-def _check_callbacks(lib: ctypes.CDLL) -> bool:
+
+def _mujoco_entry_points() -> tuple[int, int, int]:
+    global _entry_points, _callback_cells
+    if _entry_points is None:
+        mj = _mujoco_library()
+        _callback_cells = tuple(ctypes.c_void_p.in_dll(mj, symbol) for symbol, _ in _INSTALLED)
+        _entry_points = tuple(_address(getattr(mj, name)) for name in ("mj_step", "mj_fwdPosition", "mj_fwdVelocity"))
+    return _entry_points
+
+
+def _check_callbacks() -> bool:
     """True when native actuator callbacks are installed, False when none are. Raises when a Python
     callback is installed (the C loop runs without the GIL) or when the libmujoco seen here is not the
     one the bindings installed the callbacks in."""
-    installed = []
-    for symbol, get in _INSTALLED:
+    _mujoco_entry_points()
+    installed = False
+    for (symbol, get), cell in zip(_INSTALLED, _callback_cells):
         cb = get()
-        seen = ctypes.c_void_p.in_dll(lib, symbol).value or 0
+        seen = cell.value or 0
         if cb is None:
             expected = 0
         elif isinstance(cb, ctypes._CFuncPtr):
@@ -312,8 +339,8 @@ def _check_callbacks(lib: ctypes.CDLL) -> bool:
                 f"the libmujoco opened for the C playback does not see the {symbol} the mujoco bindings "
                 "installed (a second copy of the library?); the C playback cannot be used"
             )
-        installed.append(expected != 0)
-    return any(installed)
+        installed = installed or expected != 0
+    return installed
 
 
 def _array(x, n: int, name: str) -> np.ndarray:
@@ -328,6 +355,21 @@ def _index(value: int, size: int, name: str) -> int:
     if not 0 <= value < size:
         raise ValueError(f"{name} = {value} is out of range (0..{size - 1})")
     return value
+
+
+@dataclass
+class Playback:
+    """What :func:`play_stride` recorded: ``records`` is a (len(PLAYBACK_RECORDS), n) array whose
+    rows are named by :data:`PLAYBACK_RECORDS` (``playback["force"]`` gives a row); ``clipped`` is
+    True where the activation was clipped to [0, 1]; ``nonfinite_step`` is the first step whose L_CE,
+    V_CE or force is not finite, or -1."""
+
+    records: np.ndarray
+    clipped: np.ndarray
+    nonfinite_step: int
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.records[PLAYBACK_RECORDS.index(name)]
 
 
 def play_stride(
@@ -345,19 +387,21 @@ def play_stride(
     dof_adr: int,
     exo_tendon: int = -1,
     exo_stiffness=None,
-) -> dict[str, np.ndarray]:
+    start: str | None = None,
+) -> Playback:
     """Play a stride in C: the stepping loop of :func:`mjmtu.stride.run_stride`, step for step.
+
+    ``start`` first sets the CE length in ``data.act``: None leaves it as it is; "isometric" puts the
+    ankle at q[0] and sets the fiber at rest against the tendon at activation clip(values[0], 0, 1)
+    (:func:`mjmtu.mtu.isometric_fiber_length`, same bisection, same result); "tendon" sets
+    L_MTU - L_SEE(values[0]) (the tendon carrying the first target tension, N).
 
     For k = 0..n-1 (n = len(q)): qpos[qpos_adr] = q[k], qvel[dof_adr] = qd[k]; with ``exo_stiffness``
     tendon_stiffness[exo_tendon] = exo_stiffness[k] (the clutch; this writes into ``model``, so pass a
     private copy); then the muscle input by ``mode``: "strain" act[act_adr] = values[k] (L_CE, m) and
-    ctrl = 0; "activation" ctrl = values[k]; "track" ctrl = the closed-form activation of
+    ctrl = 0; "activation" ctrl = clip(values[k], 0, 1); "track" ctrl = the closed-form activation of
     ``stride._track_activation`` for the target tension values[min(k + 1, n - 1)] (N). Records act and
-    ctrl, calls mj_step, records ten_length[mtu_tendon], the moment arm, act_dot[act_adr],
-    -actuator_force[actuator] and qfrc_spring[dof_adr].
-
-    Returns a dict of float arrays named as in :data:`PLAYBACK_RECORDS` plus the bool array
-    ``"clipped"`` (track mode: where the activation was clipped to [0, 1]; all False otherwise).
+    ctrl, calls mj_step, and records what it computed (:data:`PLAYBACK_RECORDS`): a :class:`Playback`.
 
     The callbacks are whatever is installed in MuJoCo: install the native ones first
     (``mjmtu.actuator.installed_callbacks("native")``), or none for a bare run (see :func:`play_bare`).
@@ -366,53 +410,41 @@ def play_stride(
     callbacks are installed once, outside the threads.
     """
     lib = _open()
-    mj = _mujoco_library()
-    _check_callbacks(mj)
+    step, fwd_position, fwd_velocity = _mujoco_entry_points()
+    _check_callbacks()
     key = str(getattr(mode, "value", mode))
     if key not in _MODES:
         raise ValueError(f"mode must be one of {sorted(_MODES)}, got {mode!r}")
+    if start not in _STARTS:
+        raise ValueError(f"start must be one of {list(_STARTS)}, got {start!r}")
     q = np.ascontiguousarray(q, dtype=np.float64)
     if q.ndim != 1 or q.size == 0:
         raise ValueError(f"q must be a non-empty 1-D array, got shape {q.shape}")
     n = q.size
     qd = _array(qd, n, "qd")
     values = _array(values, n, "values")
-    pb = _Playback()
-    pb.step = _address(mj.mj_step)
-    pb.fwd_position = _address(mj.mj_fwdPosition)
-    pb.fwd_velocity = _address(mj.mj_fwdVelocity)
-    pb.mode = _MODES[key]
-    pb.n = n
-    pb.actuator = _index(actuator, model.nu, "actuator")
-    pb.act_adr = _index(act_adr, model.na, "act_adr")
-    pb.mtu_tendon = _index(mtu_tendon, model.ntendon, "mtu_tendon")
-    pb.qpos_adr = _index(qpos_adr, model.nq, "qpos_adr")
-    pb.dof_adr = _index(dof_adr, model.nv, "dof_adr")
     if data.qpos.size != model.nq or data.act.size != model.na or data.ten_length.size != model.ntendon:
         raise ValueError("data was not made for this model")
-    stiffness = None
+    records = np.empty((len(PLAYBACK_RECORDS), n))
+    clipped = np.zeros(n, dtype=np.uint8)
+    pb = _Playback(
+        step, fwd_position, fwd_velocity, _MODES[key], _STARTS[start], n,
+        _index(actuator, model.nu, "actuator"), _index(act_adr, model.na, "act_adr"),
+        _index(mtu_tendon, model.ntendon, "mtu_tendon"), -1, _index(qpos_adr, model.nq, "qpos_adr"),
+        _index(dof_adr, model.nv, "dof_adr"), -1, q.ctypes.data, qd.ctypes.data, None, values.ctypes.data,
+        records.ctypes.data, clipped.ctypes.data,
+    )
     if exo_stiffness is not None:
         pb.exo_tendon = _index(exo_tendon, model.ntendon, "exo_tendon")
-        stiffness = _array(exo_stiffness, n, "exo_stiffness")
-        pb.exo_stiffness = stiffness.ctypes.data_as(_DOUBLE_P)
-    else:
-        pb.exo_tendon = -1
-    pb.q = q.ctypes.data_as(_DOUBLE_P)
-    pb.qd = qd.ctypes.data_as(_DOUBLE_P)
-    pb.input = values.ctypes.data_as(_DOUBLE_P)
-    out = {name: np.empty(n) for name in PLAYBACK_RECORDS}
-    for name, arr in out.items():
-        setattr(pb, name, arr.ctypes.data_as(_DOUBLE_P))
-    clipped = np.zeros(n, dtype=np.uint8)
-    pb.clipped = clipped.ctypes.data_as(ctypes.POINTER(ctypes.c_uint8))
+        stiffness = _array(exo_stiffness, n, "exo_stiffness")  # kept alive until the call returns
+        pb.exo_stiffness = stiffness.ctypes.data
     played = lib.mjmtu_play_stride(model._address, data._address, ctypes.byref(pb))
     if played != n:
         raise RuntimeError(f"mjmtu_play_stride refused the playback (returned {played})")
-    out["clipped"] = clipped.astype(bool)
-    return out
+    return Playback(records, clipped.view(bool), int(pb.nonfinite_step))
 
 
-def play_bare(m, q, qd, activation=None, *, data: mujoco.MjData | None = None) -> dict[str, np.ndarray]:
+def play_bare(m, q, qd, activation=None, *, data: mujoco.MjData | None = None) -> Playback:
     """Benchmark only: the C playback of :func:`play_stride` in activation mode with **no** callbacks
     installed, the baseline "what MuJoCo itself costs" for a stride of len(q) steps.
 

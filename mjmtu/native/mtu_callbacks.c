@@ -487,19 +487,87 @@ static double activation_from_force(const mtu_params* p, double force_n, double 
   return demand == 0.0 ? 0.0 : a;
 }
 
+/* mtu.isometric_fiber_length: the CE length (m) at which a fiber at rest (V_CE = 0) balances the
+ * SEE, F_SEE(L_MTU - L) = F_max (a fL_act(L) + fL_pas(L)). Bisection to the last bit on the bracket
+ * of the Python reference (same residual, same operations: both give the same double). */
+static double isometric_residual(const mtu_params* p, double l_mtu, double activation, double l_ce) {
+  double stretch = l_mtu - l_ce - p->l_see0;
+  double f_see = stretch > 0.0 ? tendon_force_length(stretch, p->f_max, p->k_see) : 0.0;
+  double l_norm = l_ce / p->l_ce0;
+  double fl_act = exp(-pow(fabs((l_norm / FL_ACTIVE_PEAK - 1.0) / FL_ACTIVE_WIDTH), FL_ACTIVE_EXPONENT));
+  double fl_pas = FL_PASSIVE_SCALE * exp(FL_PASSIVE_RATE * (l_norm - 1.0));
+  return f_see - p->f_max * (activation * fl_act + fl_pas);
+}
+
+static double isometric_fiber_length(const mtu_params* p, double l_mtu, double activation) {
+  double lo = 1e-6 * p->l_ce0, hi = l_mtu - p->l_see0;
+  if (hi <= lo || isometric_residual(p, l_mtu, activation, hi) >= 0.0) {
+    return hi > lo ? hi : lo; /* slack tendon even at the longest taut fiber: nothing to balance */
+  }
+  /* fL_act <= 1 and fL_pas grows with L: the tendon cannot carry more than F_max (a + fL_pas(hi)) */
+  double y = TENDON_TOE_Q * (activation + FL_PASSIVE_SCALE * exp(FL_PASSIVE_RATE * (hi / p->l_ce0 - 1.0)));
+  double max_stretch = p->f_max / (p->k_see * TENDON_TOE_Q) *
+                       (y + log1p(-TENDON_TOE_DEPTH * exp(-y)) - log1p(-TENDON_TOE_DEPTH));
+  double tight = hi - max_stretch * (1.0 + 1e-9) - 1e-12;
+  lo = lo > tight ? lo : tight;
+  double r_lo = isometric_residual(p, l_mtu, activation, lo);
+  if (r_lo <= 0.0) {
+    return lo;
+  }
+  double r_hi = isometric_residual(p, l_mtu, activation, hi);
+  for (;;) {
+    double mid = 0.5 * (lo + hi);
+    if (!(lo < mid && mid < hi)) {
+      break;
+    }
+    double r = isometric_residual(p, l_mtu, activation, mid);
+    if (r > 0.0) {
+      lo = mid;
+      r_lo = r;
+    } else {
+      hi = mid;
+      r_hi = r;
+    }
+  }
+  return fabs(r_lo) <= fabs(r_hi) ? lo : hi;
+}
+
 /* MuJoCo entry points, passed in by address from the already loaded libmujoco: this library is not
  * linked against it (see the loader), so it can be built with the headers alone. */
 typedef void (*mjmtu_mj_fn)(const mjModel* m, mjData* d);
 
 enum { MJMTU_STRAIN = 0, MJMTU_ACTIVATION = 1, MJMTU_TRACK = 2 };
 
+/* The rows of a playback's records, one value per step (native.PLAYBACK_RECORDS, same order). The
+ * MTU length, moment arm, force and spring force are what mj_step computed from the state before its
+ * integration, so they belong with the L_CE and ctrl recorded before the step. */
+enum {
+  MJMTU_REC_L_CE = 0,      /* act before the step: L_CE, m */
+  MJMTU_REC_CTRL,          /* ctrl before the step: activation */
+  MJMTU_REC_L_MTU,         /* ten_length[mtu_tendon], m */
+  MJMTU_REC_ARM,           /* moment arm dL_MTU/dq, m */
+  MJMTU_REC_V_CE,          /* -act_dot: CE velocity of the step, m/s, shortening positive */
+  MJMTU_REC_FORCE,         /* -actuator_force: MTU tension, N */
+  MJMTU_REC_L_SEE,         /* L_MTU - L_CE, m */
+  MJMTU_REC_MOMENT_MUSCLE, /* force * moment arm, N m, plantarflexor positive */
+  MJMTU_REC_MOMENT_EXO,    /* -qfrc_spring[dof]: exo spring moment, N m, plantarflexor positive */
+  MJMTU_NRECORDS
+};
+
+/* How the CE length starts (run_stride's initial state); the ankle is first put at q[0] and
+ * mj_fwdPosition computes the MTU length there. */
+enum { MJMTU_START_AS_IS = 0, MJMTU_START_ISOMETRIC = 1, MJMTU_START_TENDON = 2 };
+
 /* One stride to play. Mirrored field by field by native/__init__.py's _Playback (ctypes); the loader
  * compares sizeof with mjmtu_playback_size(). Arrays hold n doubles unless said otherwise. */
 typedef struct {
   mjmtu_mj_fn step;         /* mj_step */
-  mjmtu_mj_fn fwd_position; /* mj_fwdPosition (track mode) */
+  mjmtu_mj_fn fwd_position; /* mj_fwdPosition (track mode, and any start but AS_IS) */
   mjmtu_mj_fn fwd_velocity; /* mj_fwdVelocity (track mode) */
   int mode;                 /* MJMTU_STRAIN, MJMTU_ACTIVATION or MJMTU_TRACK */
+  int start;                /* MJMTU_START_AS_IS: act as found; ISOMETRIC: the fiber at rest against
+                               the tendon at activation clip(input[0]) (mtu.isometric_fiber_length);
+                               TENDON: L_MTU - L_SEE(input[0]) (the tendon carrying the target) */
   int n;                    /* number of steps */
   int actuator;             /* muscle actuator id */
   int act_adr;              /* its act address (L_CE) */
@@ -507,18 +575,16 @@ typedef struct {
   int exo_tendon;           /* exo tendon id (used when exo_stiffness is given) */
   int qpos_adr;             /* ankle qpos address */
   int dof_adr;              /* ankle dof address */
+  int nonfinite_step;       /* out: first step whose L_CE, V_CE or force is not finite, or -1 */
   const double* q;          /* ankle angle, rad */
   const double* qd;         /* ankle angular velocity, rad/s */
   const double* exo_stiffness; /* clutch: tendon_stiffness[exo_tendon] per step, or NULL */
-  const double* input;      /* strain: L_CE (m); activation: a; track: target tension F* (N) */
-  double* l_ce;             /* out: act before the step (L_CE, m) */
-  double* ctrl;             /* out: ctrl before the step */
-  double* l_mtu;            /* out: ten_length after the step, m */
-  double* arm;              /* out: moment arm after the step, m */
-  double* act_dot;          /* out: act_dot of the step, m/s */
-  double* force;            /* out: -actuator_force (MTU tension), N */
-  double* qfrc_spring;      /* out: ankle qfrc_spring, N m */
-  unsigned char* clipped;   /* out (track mode): 1 where the activation was clipped to [0, 1] */
+  const double* input;      /* strain: L_CE (m); activation: a (clipped to [0, 1] here); track:
+                               target tension F* (N) */
+  double* records;          /* out: MJMTU_NRECORDS rows of n, in the order of native.PLAYBACK_RECORDS
+                               (the MJMTU_REC_* row numbers); what a StrideResult holds */
+  unsigned char* clipped;   /* out: 1 where the activation was clipped to [0, 1] (activation and
+                               track modes; strain mode leaves it alone) */
 } mjmtu_playback;
 
 /* model.moment_arm: the actuator's entry for the dof in the sparse actuator_moment, 0 if none */
@@ -561,17 +627,39 @@ static double track_activation(const mjmtu_playback* pb, const mjModel* m, mjDat
   return a_clipped;
 }
 
-/* Play a stride: the stepping loop of stride.run_stride, step for step. For k = 0..n-1: prescribe
- * the ankle (qpos, qvel), set the clutch's exo stiffness (this writes into the model: give it a
- * private copy), set the muscle input by mode, record act and ctrl, mj_step, record the results.
- * The callbacks are whatever is installed in MuJoCo (mjmtu's native ones, or none for a bare
- * benchmark run). Returns n, or -1 for an invalid mode or a missing entry point. */
-MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, const mjmtu_playback* pb) {
-  if (!pb->step || pb->mode < MJMTU_STRAIN || pb->mode > MJMTU_TRACK ||
-      (pb->mode == MJMTU_TRACK && (!pb->fwd_position || !pb->fwd_velocity || !pb->clipped))) {
+static int all_finite(double a, double b, double c) {
+  return isfinite(a) && isfinite(b) && isfinite(c);
+}
+
+/* Play a stride: the stepping loop of stride.run_stride, step for step. First the start: with a
+ * start other than AS_IS the ankle is put at q[0], mj_fwdPosition gives the MTU length there, and
+ * act gets the initial CE length. Then for k = 0..n-1: prescribe the ankle (qpos, qvel), set the
+ * clutch's exo stiffness (this writes into the model: give it a private copy), set the muscle input
+ * by mode, record act and ctrl, mj_step, record the results. The callbacks are whatever is
+ * installed in MuJoCo (mjmtu's native ones, or none for a bare benchmark run). Returns n, or -1 for
+ * an invalid mode or start, or a missing entry point or array. */
+MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
+  int needs_position = pb->mode == MJMTU_TRACK || pb->start != MJMTU_START_AS_IS;
+  if (!pb->step || pb->mode < MJMTU_STRAIN || pb->mode > MJMTU_TRACK || pb->start < MJMTU_START_AS_IS ||
+      pb->start > MJMTU_START_TENDON || (needs_position && !pb->fwd_position) ||
+      (pb->mode == MJMTU_TRACK && !pb->fwd_velocity) || !pb->records || !pb->clipped || pb->n < 1) {
     return -1;
   }
   const int n = pb->n;
+  double* rec = pb->records;
+  if (pb->start != MJMTU_START_AS_IS) {
+    mtu_params p = params_of(m, pb->actuator);
+    d->qpos[pb->qpos_adr] = pb->q[0];
+    pb->fwd_position(m, d);
+    double l_mtu = d->ten_length[pb->mtu_tendon];
+    if (pb->start == MJMTU_START_ISOMETRIC) {
+      double a = pb->input[0] < 0.0 ? 0.0 : (pb->input[0] > 1.0 ? 1.0 : pb->input[0]);
+      d->act[pb->act_adr] = isometric_fiber_length(&p, l_mtu, a);
+    } else {
+      d->act[pb->act_adr] = l_mtu - tendon_length(&p, pb->input[0]);
+    }
+  }
+  pb->nonfinite_step = -1;
   for (int k = 0; k < n; k++) {
     d->qpos[pb->qpos_adr] = pb->q[k];
     d->qvel[pb->dof_adr] = pb->qd[k];
@@ -582,20 +670,33 @@ MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, const mjmtu_playback* 
       d->act[pb->act_adr] = pb->input[k];
       d->ctrl[pb->actuator] = 0.0;
     } else if (pb->mode == MJMTU_ACTIVATION) {
-      d->ctrl[pb->actuator] = pb->input[k];
+      /* run_stride's np.clip(a, 0, 1) of the input, reported */
+      double a = pb->input[k] < 0.0 ? 0.0 : (pb->input[k] > 1.0 ? 1.0 : pb->input[k]);
+      pb->clipped[k] = (unsigned char)(a != pb->input[k]);
+      d->ctrl[pb->actuator] = a;
     } else {
       /* the target at the end of this step, as run_stride's f_target[min(k + 1, n - 1)] */
       double f_next = pb->input[k + 1 < n ? k + 1 : n - 1];
       d->ctrl[pb->actuator] = track_activation(pb, m, d, f_next, pb->clipped + k);
     }
-    pb->l_ce[k] = d->act[pb->act_adr];
-    pb->ctrl[k] = d->ctrl[pb->actuator];
+    double l_ce = d->act[pb->act_adr];
+    rec[MJMTU_REC_L_CE * n + k] = l_ce;
+    rec[MJMTU_REC_CTRL * n + k] = d->ctrl[pb->actuator];
     pb->step(m, d);
-    pb->l_mtu[k] = d->ten_length[pb->mtu_tendon];
-    pb->arm[k] = moment_arm(d, pb->actuator, pb->dof_adr);
-    pb->act_dot[k] = d->act_dot[pb->act_adr];
-    pb->force[k] = -d->actuator_force[pb->actuator];
-    pb->qfrc_spring[k] = d->qfrc_spring[pb->dof_adr];
+    double l_mtu = d->ten_length[pb->mtu_tendon];
+    double arm = moment_arm(d, pb->actuator, pb->dof_adr);
+    double v_ce = -d->act_dot[pb->act_adr];
+    double force = -d->actuator_force[pb->actuator];
+    rec[MJMTU_REC_L_MTU * n + k] = l_mtu;
+    rec[MJMTU_REC_ARM * n + k] = arm;
+    rec[MJMTU_REC_V_CE * n + k] = v_ce;
+    rec[MJMTU_REC_FORCE * n + k] = force;
+    rec[MJMTU_REC_L_SEE * n + k] = l_mtu - l_ce;
+    rec[MJMTU_REC_MOMENT_MUSCLE * n + k] = force * arm;
+    rec[MJMTU_REC_MOMENT_EXO * n + k] = -d->qfrc_spring[pb->dof_adr];
+    if (pb->nonfinite_step < 0 && !all_finite(l_ce, v_ce, force)) {
+      pb->nonfinite_step = k;
+    }
   }
   return n;
 }
@@ -603,6 +704,11 @@ MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, const mjmtu_playback* 
 /* sizeof(mjmtu_playback), so the loader can check its ctypes mirror. */
 MJMTU_EXPORT int mjmtu_playback_size(void) {
   return (int)sizeof(mjmtu_playback);
+}
+
+/* The number of record rows, so the loader can check PLAYBACK_RECORDS. */
+MJMTU_EXPORT int mjmtu_playback_records(void) {
+  return MJMTU_NRECORDS;
 }
 
 /* ---- build information for the loader -------------------------------------------------------- */
