@@ -26,9 +26,6 @@ The callbacks are process-global in MuJoCo. Install them only after every model 
 
 from __future__ import annotations
 
-from contextlib import contextmanager
-from typing import Iterator
-
 import mujoco
 
 from .mtu import (
@@ -84,11 +81,18 @@ def python_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
     return (l_new - l_ce) / dt
 
 
-def default_implementation() -> str:
-    """"native" when the compiled callbacks load in this environment, else "python"."""
-    from .native import native_available
+_default: str | None = None
 
-    return "native" if native_available() else "python"
+
+def default_implementation() -> str:
+    """"native" when the compiled callbacks load in this environment, else "python" (decided once per
+    process, as the library loads once)."""
+    global _default
+    if _default is None:
+        from .native import native_available
+
+        _default = "native" if native_available() else "python"
+    return _default
 
 
 def callbacks_installed() -> bool:
@@ -102,33 +106,45 @@ def uninstall_callbacks() -> None:
         setter(None)
 
 
-@contextmanager
-def installed_callbacks(implementation: str = "python") -> Iterator[None]:
+class installed_callbacks:  # noqa: N801 (used as a function: ``with installed_callbacks("native"):``)
     """Install the muscle callbacks for the duration of a ``with`` block, then always remove them.
-    MuJoCo's profiling timer is switched off meanwhile (:func:`mjmtu.native.profiling_timer_disabled`).
+    MuJoCo's profiling timer is switched off meanwhile (as :func:`mjmtu.native.profiling_timer_disabled`).
 
     ``implementation``: "python" (the readable reference in this module) or "native" (the compiled
     C callbacks of :mod:`mjmtu.native`, same equations, engine speed). Compile every model first.
+    A plain class rather than a generator context manager: it is entered once per stride.
     """
-    if callbacks_installed():
-        raise RuntimeError(
-            "MuJoCo actuator callbacks are already installed in this process; mjmtu will not "
-            "replace them (they are global). Uninstall them first."
-        )
-    if implementation == "python":
-        callbacks = (python_gain, python_bias, python_dyn)
-    elif implementation == "native":
-        from .native import native_callbacks
 
-        callbacks = native_callbacks()
-    else:
-        raise ValueError(f"implementation must be 'python' or 'native', got {implementation!r}")
-    from .native import profiling_timer_disabled
+    def __init__(self, implementation: str = "python") -> None:
+        if implementation == "python":
+            self._callbacks = (python_gain, python_bias, python_dyn)
+        elif implementation == "native":
+            from .native import native_callbacks
 
-    try:
-        with profiling_timer_disabled():
-            for setter, cb in zip(_SETTERS, callbacks):
+            self._callbacks = native_callbacks()
+        else:
+            raise ValueError(f"implementation must be 'python' or 'native', got {implementation!r}")
+
+    def __enter__(self) -> None:
+        if callbacks_installed():
+            raise RuntimeError(
+                "MuJoCo actuator callbacks are already installed in this process; mjmtu will not "
+                "replace them (they are global). Uninstall them first."
+            )
+        from .native import profiling_timer_off
+
+        self._timer = profiling_timer_off()
+        try:
+            for setter, cb in zip(_SETTERS, self._callbacks):
                 setter(cb)
-            yield
-    finally:
-        uninstall_callbacks()
+        except BaseException:
+            self.__exit__()
+            raise
+
+    def __exit__(self, *exc_info) -> None:
+        from .native import profiling_timer_restore
+
+        try:
+            uninstall_callbacks()
+        finally:
+            profiling_timer_restore(self._timer)

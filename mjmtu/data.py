@@ -76,6 +76,15 @@ class StrideData:
             self._playback_cache[key] = arrays
         return self._playback_cache[key]
 
+    def playback_percent(self, dt: float) -> np.ndarray:
+        """The :meth:`playback` times as % stride (0 = heel strike), cached per dt, read-only."""
+        key = ("percent", float(dt))
+        if key not in self._playback_cache:
+            percent = self.playback(dt)[0] / self.duration_s * 100.0
+            percent.setflags(write=False)
+            self._playback_cache[key] = percent
+        return self._playback_cache[key]
+
     def moment_at(self, time_s: ArrayLike) -> np.ndarray:
         """Net moment (N·m) at arbitrary times: periodic cubic spline through the samples. Smooth,
         because the inverse solution differentiates the SEE stretch that follows from it (a linear

@@ -45,6 +45,10 @@ class DrivingMode(str, enum.Enum):
     TRACK = "track"
 
 
+#: mode value (or member: a str enum hashes as its value) -> member, without Enum's call machinery
+_DRIVING_MODES = {member.value: member for member in DrivingMode}
+
+
 class SimulationError(RuntimeError):
     """The simulation produced a non-finite state."""
 
@@ -160,14 +164,14 @@ def run_stride(
     spring's slack angle is the engagement angle and its stiffness is switched off outside the
     engaged window on a private copy of the compiled model (the caller's model is not modified).
     """
-    mode = DrivingMode(mode)
+    mode = _DRIVING_MODES.get(mode) or DrivingMode(mode)  # DrivingMode(...) raises for a bad mode
     callbacks = callbacks or default_implementation()
     stride = stride if stride is not None else load_moore2015()
     if mode is DrivingMode.STRAIN and strain is None:
         strain = synthetic_soleus_strain()
     model, p, dt = m.model, m.muscle, m.timestep
     t, q, qd, moment_net = stride.playback(dt)
-    percent = t / stride.duration_s * 100.0
+    percent = stride.playback_percent(dt)
 
     l_ce_prescribed = a_in = f_target = None
     if mode is DrivingMode.STRAIN:
@@ -304,7 +308,7 @@ def _sampled(x: ArrayLike | Callable, t: np.ndarray, name: str) -> np.ndarray:
     arr = np.asarray(x(t) if callable(x) else x, dtype=float)
     if arr.shape != t.shape:
         raise ValueError(f"{name} must have one value per time step ({t.size}), got shape {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise ValueError(f"{name} has NaN or inf values")
     return arr
 

@@ -173,6 +173,7 @@ def test_internal_error_exits_1(monkeypatch, tmp_path, capsys):
     assert code == 1 and "internal error" in err[-1] and "simulated bug" in err[-1]
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # the NaN state, on purpose
 def test_nan_state_stops_the_run_with_time_and_state(model, stride):
     from mjmtu.actuator import callbacks_installed
     from mjmtu.stride import SimulationError, run_stride

@@ -276,6 +276,20 @@ def _timer_cell() -> ctypes.c_void_p:
     return _timer
 
 
+def profiling_timer_off() -> int | None:
+    """Switch MuJoCo's per-stage profiling timer off; returns what was installed, for
+    :func:`profiling_timer_restore`. Prefer :func:`profiling_timer_disabled`."""
+    cell = _timer_cell()
+    saved = cell.value
+    cell.value = None
+    return saved
+
+
+def profiling_timer_restore(saved: int | None) -> None:
+    """Put back the timer :func:`profiling_timer_off` returned."""
+    _timer_cell().value = saved
+
+
 @contextmanager
 def profiling_timer_disabled() -> Iterator[None]:
     """Run a block with MuJoCo's per-stage profiling timer off, then restore it.
@@ -286,13 +300,11 @@ def profiling_timer_disabled() -> Iterator[None]:
     it. Nesting is safe (the inner block restores what it found); like the actuator callbacks, the
     timer is global to the process.
     """
-    cell = _timer_cell()
-    saved = cell.value
-    cell.value = None
+    saved = profiling_timer_off()
     try:
         yield
     finally:
-        cell.value = saved
+        profiling_timer_restore(saved)
 
 
 _INSTALLED = (
@@ -324,7 +336,6 @@ def _check_callbacks() -> bool:
     installed = False
     for (symbol, get), cell in zip(_INSTALLED, _callback_cells):
         cb = get()
-        seen = cell.value or 0
         if cb is None:
             expected = 0
         elif isinstance(cb, ctypes._CFuncPtr):
@@ -334,7 +345,7 @@ def _check_callbacks() -> bool:
                 f"the C playback runs with native callbacks or none, but a Python {symbol} is installed; "
                 "use the Python loop (run_stride(..., callbacks='python'))"
             )
-        if seen != expected:
+        if (cell.value or 0) != expected:
             raise RuntimeError(
                 f"the libmujoco opened for the C playback does not see the {symbol} the mujoco bindings "
                 "installed (a second copy of the library?); the C playback cannot be used"
