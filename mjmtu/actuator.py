@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import mujoco
 
+from . import native
 from .mtu import (
     MuscleTendonParameters,
     _integration_scheme,
@@ -89,9 +90,7 @@ def default_implementation() -> str:
     process, as the library loads once)."""
     global _default
     if _default is None:
-        from .native import native_available
-
-        _default = "native" if native_available() else "python"
+        _default = "native" if native.native_available() else "python"
     return _default
 
 
@@ -119,21 +118,17 @@ class installed_callbacks:  # noqa: N801 (used as a function: ``with installed_c
         if implementation == "python":
             self._callbacks = (python_gain, python_bias, python_dyn)
         elif implementation == "native":
-            from .native import native_callbacks
-
-            self._callbacks = native_callbacks()
+            self._callbacks = native.native_callbacks()
         else:
             raise ValueError(f"implementation must be 'python' or 'native', got {implementation!r}")
 
     def __enter__(self) -> None:
-        if callbacks_installed():
+        if any(get() is not None for get in _GETTERS):
             raise RuntimeError(
                 "MuJoCo actuator callbacks are already installed in this process; mjmtu will not "
                 "replace them (they are global). Uninstall them first."
             )
-        from .native import profiling_timer_off
-
-        self._timer = profiling_timer_off()
+        self._timer = native.profiling_timer_off()
         try:
             for setter, cb in zip(_SETTERS, self._callbacks):
                 setter(cb)
@@ -142,9 +137,7 @@ class installed_callbacks:  # noqa: N801 (used as a function: ``with installed_c
             raise
 
     def __exit__(self, *exc_info) -> None:
-        from .native import profiling_timer_restore
-
         try:
             uninstall_callbacks()
         finally:
-            profiling_timer_restore(self._timer)
+            native.profiling_timer_restore(self._timer)

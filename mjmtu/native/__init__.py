@@ -67,6 +67,8 @@ _BUILD_HINT = (
 _ACT_ARGTYPES = (ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int)
 
 _loaded: ctypes.CDLL | None = None
+#: id -> address of the native callbacks handed out by native_callbacks() (ctypes.cast once, not per stride)
+_callback_addresses: dict[int, int] = {}
 
 #: symbols an up-to-date library exports
 _REQUIRED_SYMBOLS = (
@@ -239,7 +241,10 @@ def native_callbacks() -> tuple:
     another MuJoCo version than the one running.
     """
     lib = _open()
-    return lib.mjmtu_act_gain, lib.mjmtu_act_bias, lib.mjmtu_act_dyn
+    callbacks = lib.mjmtu_act_gain, lib.mjmtu_act_bias, lib.mjmtu_act_dyn
+    for cb in callbacks:  # the library's function objects live as long as the process
+        _callback_addresses[id(cb)] = _address(cb)
+    return callbacks
 
 
 # ---- MuJoCo entry points for the C playback ---------------------------------------------------------
@@ -339,7 +344,7 @@ def _check_callbacks() -> bool:
         if cb is None:
             expected = 0
         elif isinstance(cb, ctypes._CFuncPtr):
-            expected = _address(cb)
+            expected = _callback_addresses.get(id(cb)) or _address(cb)
         else:
             raise RuntimeError(
                 f"the C playback runs with native callbacks or none, but a Python {symbol} is installed; "
