@@ -29,6 +29,7 @@ from .actuator import default_implementation, installed_callbacks
 from .clutch import ClutchTiming, clutch_from_stride
 from .data import StrainProfile, StrideData, load_moore2015, synthetic_soleus_strain
 from .model import ShankFootModel, moment_arm
+from . import native
 from .native import PLAYBACK_RECORDS
 from .mtu import (
     activation_from_force,
@@ -196,30 +197,28 @@ def run_stride(
         model.tendon_lengthspring[m.exo_tendon_id, 0] = min(model.tendon_lengthspring[m.exo_tendon_id, 0], clutch.slack_angle_rad)
         exo_stiffness = np.where(clutch.engaged(percent), k_exo, 0.0)
 
-    data = mujoco.MjData(model)
     n = t.size
     aid, adr, ten, qa, da = m.actuator_id, m.act_adr, m.mtu_tendon_id, m.qpos_adr, m.dof_adr
     # the CE length at the start (strain mode sets it every step): given, or in equilibrium with the
     # first input (activation: the fiber at rest against the tendon; track: the tendon carrying F*)
     start = None if l_ce_prescribed is not None or l_ce_initial is not None else (
         "isometric" if a_in is not None else "tendon")
-    if l_ce_initial is not None:
-        data.act[adr] = l_ce_initial
 
     loop = _playback_loop(callbacks, _loop)
     with installed_callbacks(callbacks):
         if loop == "c":
-            # the same loop in C (mjmtu.native.play_stride), step for step: no Python per step
-            from .native import play_stride
-
-            played = play_stride(
-                model, data, mode.value, q, qd, next(x for x in (l_ce_prescribed, a_in, f_target) if x is not None),
+            # the same loop in C (mjmtu.native.play_stride), step for step, on an mjData of its own
+            played = native.play_stride(
+                model, None, mode.value, q, qd, next(x for x in (l_ce_prescribed, a_in, f_target) if x is not None),
                 actuator=aid, act_adr=adr, mtu_tendon=ten, qpos_adr=qa, dof_adr=da, exo_tendon=m.exo_tendon_id,
-                exo_stiffness=exo_stiffness, start=start,
+                exo_stiffness=exo_stiffness, start=start, l_ce_initial=l_ce_initial,
             )
             records, clipped, nonfinite_step = played.records, played.clipped, played.nonfinite_step
         else:
             # the readable reference loop
+            data = mujoco.MjData(model)
+            if l_ce_initial is not None:
+                data.act[adr] = l_ce_initial
             clipped = np.zeros(n, dtype=bool)
             if a_in is not None:
                 a_in, clipped = np.clip(a_in, 0.0, 1.0), (a_in < 0.0) | (a_in > 1.0)

@@ -4,12 +4,14 @@
 
 Everything is measured in this one run, side by side, and reported as medians over repeats; the
 timed variants of a ratio are interleaved (A, B, A, B, ...) so that load from other processes on a
-shared machine falls on both. What each key measures:
+shared machine falls on both (in rotating order, so none always runs first). What each key measures:
 
 - stride_forward_ms: one whole activation-mode stride (run_stride, default 1 ms step, native fast
-  path: C callbacks and C stepping loop), including its setup (MjData, kinematics, initial state).
-- stride_bare_ms: the same model and number of steps with no callbacks installed: a new MjData and
-  the same C playback loop (mjmtu.native.play_bare) over the same (cached) kinematics. Both run with
+  path: C callbacks and C stepping loop), including its setup (input checks, mjData, callbacks,
+  initial state) and its result record.
+- stride_bare_ms: the same model and number of steps with no callbacks installed: the same C playback
+  loop (mjmtu.native.play_bare) on a new mjData of its own, as run_stride's, over the same (cached)
+  kinematics. Both run with
   MuJoCo's profiling timer off, as mjmtu's strides do (the mujoco bindings install a clock_gettime
   per stage; stride_bare_timer_on_ms shows the bare cost with it, as plain MuJoCo Python runs).
 - ratio_forward_to_bare: stride_forward_ms / stride_bare_ms.
@@ -62,11 +64,18 @@ def _time(fn) -> float:
 
 
 def interleaved(fns: dict, repeats: int) -> dict[str, float]:
-    """Median seconds of each function, timed in turn A, B, C, A, B, C, ..."""
+    """Median seconds of each function, timed in turn and in rotating order (A, B, C, then B, C, A,
+    then C, A, B, ...) after one untimed round. Rotating matters: whichever call follows a stride
+    starts with caches another MjData and stepping loop have just churned, and runs up to 0.1 ms
+    slower for it; in a fixed order one variant would always pay that."""
+    names = list(fns)
+    for name in names:
+        fns[name]()
     times = {k: [] for k in fns}
-    for _ in range(repeats):
-        for k, fn in fns.items():
-            times[k].append(_time(fn))
+    for r in range(repeats):
+        shift = r % len(names)
+        for k in names[shift:] + names[:shift]:
+            times[k].append(_time(fns[k]))
     return {k: statistics.median(v) for k, v in times.items()}
 
 
@@ -81,12 +90,11 @@ def bench_stride(m, stride, activation, repeats: int) -> dict:
         run_stride(m, stride, mode="activation", activation=activation, callbacks="native")
 
     def bare():
-        data = mujoco.MjData(m.model)
         with profiling_timer_disabled():  # as run_stride runs (installed_callbacks switches it off)
-            play_bare(m, q, qd, activation, data=data)
+            play_bare(m, q, qd, activation)  # on an mjData of the C loop's own, as run_stride's
 
     def bare_timer_on():
-        play_bare(m, q, qd, activation, data=mujoco.MjData(m.model))
+        play_bare(m, q, qd, activation)
 
     whole = interleaved({"forward": forward, "bare": bare, "bare_timer_on": bare_timer_on}, repeats)
 

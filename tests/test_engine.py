@@ -306,3 +306,22 @@ def test_profiling_timer_is_off_during_strides_and_restored():
             assert cell.value is None
         assert cell.value is None
     assert cell.value == before
+
+
+def test_c_loop_on_its_own_data_equals_it_on_a_python_mjdata(need_native, model, stride, inputs):
+    """data=None: the C loop makes and deletes its own mjData (no Python MjData object), starting from
+    the same initial state as MjData(model); the records are the same to the bit, for every start."""
+    t = time_base(stride, model.timestep)
+    spline = stride.angle_spline()
+    q, qd = spline(t), spline(t, 1)
+    idx = dict(actuator=model.actuator_id, act_adr=model.act_adr, mtu_tendon=model.mtu_tendon_id,
+               qpos_adr=model.qpos_adr, dof_adr=model.dof_adr)
+    a = inputs["activation"]
+    with installed_callbacks("native"):
+        for kw in ({"start": "isometric"}, {"l_ce_initial": 0.035}):
+            own = native.play_stride(model.model, None, "activation", q, qd, a, **idx, **kw)
+            given = native.play_stride(model.model, mujoco.MjData(model.model), "activation", q, qd, a, **idx, **kw)
+            np.testing.assert_array_equal(own.records, given.records)
+        assert own["l_ce"][0] == 0.035
+        with pytest.raises(ValueError, match="not both"):
+            native.play_stride(model.model, None, "activation", q, qd, a, **idx, start="isometric", l_ce_initial=0.035)

@@ -88,6 +88,9 @@ class _Playback(ctypes.Structure):
         ("step", ctypes.c_void_p),
         ("fwd_position", ctypes.c_void_p),
         ("fwd_velocity", ctypes.c_void_p),
+        ("make_data", ctypes.c_void_p),
+        ("delete_data", ctypes.c_void_p),
+        ("l_ce_initial", ctypes.c_double),
         ("mode", ctypes.c_int),
         ("start", ctypes.c_int),
         ("n", ctypes.c_int),
@@ -110,8 +113,10 @@ class _Playback(ctypes.Structure):
 #: the playback modes of mjmtu_play_stride (stride.DrivingMode values)
 _MODES = {"strain": 0, "activation": 1, "track": 2}
 #: how the CE length starts (mjmtu_play_stride's start): as found in data, the isometric fiber at the
-#: first activation (mtu.isometric_fiber_length), or the tendon carrying the first target tension
+#: first activation (mtu.isometric_fiber_length), the tendon carrying the first target tension, or a
+#: given length (code 3, from play_stride's l_ce_initial)
 _STARTS = {None: 0, "isometric": 1, "tendon": 2}
+_START_GIVEN = 3
 #: the per-step records of a playback, the rows of its record array (mtu_callbacks.c's MJMTU_REC_*):
 #: L_CE (m) and ctrl before the step; MTU length (m), moment arm (m), CE velocity -act_dot (m/s,
 #: shortening positive), MTU tension -actuator_force (N), SEE length L_MTU - L_CE (m), muscle moment
@@ -318,18 +323,19 @@ _INSTALLED = (
     ("mjcb_act_dyn", mujoco.get_mjcb_act_dyn),
 )
 
-#: looked up once: (mj_step, mj_fwdPosition, mj_fwdVelocity) addresses and the mjcb_act_* cells of
-#: the libmujoco the bindings loaded
-_entry_points: tuple[int, int, int] | None = None
+#: looked up once: the addresses of _ENTRY_POINTS and the mjcb_act_* cells of the libmujoco the
+#: bindings loaded
+_ENTRY_POINTS = ("mj_step", "mj_fwdPosition", "mj_fwdVelocity", "mj_makeData", "mj_deleteData")
+_entry_points: tuple[int, ...] | None = None
 _callback_cells: tuple[ctypes.c_void_p, ...] | None = None
 
 
-def _mujoco_entry_points() -> tuple[int, int, int]:
+def _mujoco_entry_points() -> tuple[int, ...]:
     global _entry_points, _callback_cells
     if _entry_points is None:
         mj = _mujoco_library()
         _callback_cells = tuple(ctypes.c_void_p.in_dll(mj, symbol) for symbol, _ in _INSTALLED)
-        _entry_points = tuple(_address(getattr(mj, name)) for name in ("mj_step", "mj_fwdPosition", "mj_fwdVelocity"))
+        _entry_points = tuple(_address(getattr(mj, name)) for name in _ENTRY_POINTS)
     return _entry_points
 
 
@@ -390,7 +396,7 @@ class Playback:
 
 def play_stride(
     model: mujoco.MjModel,
-    data: mujoco.MjData,
+    data: mujoco.MjData | None,
     mode: str,
     q,
     qd,
@@ -404,13 +410,18 @@ def play_stride(
     exo_tendon: int = -1,
     exo_stiffness=None,
     start: str | None = None,
+    l_ce_initial: float | None = None,
 ) -> Playback:
     """Play a stride in C: the stepping loop of :func:`mjmtu.stride.run_stride`, step for step.
 
-    ``start`` first sets the CE length in ``data.act``: None leaves it as it is; "isometric" puts the
-    ankle at q[0] and sets the fiber at rest against the tendon at activation clip(values[0], 0, 1)
-    (:func:`mjmtu.mtu.isometric_fiber_length`, same bisection, same result); "tendon" sets
-    L_MTU - L_SEE(values[0]) (the tendon carrying the first target tension, N).
+    ``data``: the MjData to step, or None to step an mjData the C code makes for this call (the
+    model's initial state, as a new ``MjData(model)``, deleted at the end). Building the Python
+    MjData object costs about as much as a third of a stride; run_stride passes None.
+
+    The CE length first: ``l_ce_initial`` (m) sets it; else ``start`` None leaves ``data.act`` as it
+    is; "isometric" puts the ankle at q[0] and sets the fiber at rest against the tendon at activation
+    clip(values[0], 0, 1) (:func:`mjmtu.mtu.isometric_fiber_length`, same bisection, same result);
+    "tendon" sets L_MTU - L_SEE(values[0]) (the tendon carrying the first target tension, N).
 
     For k = 0..n-1 (n = len(q)): qpos[qpos_adr] = q[k], qvel[dof_adr] = qd[k]; with ``exo_stiffness``
     tendon_stiffness[exo_tendon] = exo_stiffness[k] (the clutch; this writes into ``model``, so pass a
@@ -422,29 +433,35 @@ def play_stride(
     The callbacks are whatever is installed in MuJoCo: install the native ones first
     (``mjmtu.actuator.installed_callbacks("native")``), or none for a bare run (see :func:`play_bare`).
     A Python callback is refused. ctypes releases the GIL for the whole call, so several threads can
-    play strides at once on different MjData (and, with a clutch, different model copies) while the
+    play strides at once (each on its own data and, with a clutch, its own model copy) while the
     callbacks are installed once, outside the threads.
     """
     lib = _open()
-    step, fwd_position, fwd_velocity = _mujoco_entry_points()
+    step, fwd_position, fwd_velocity, make_data, delete_data = _mujoco_entry_points()
     _check_callbacks()
     key = str(getattr(mode, "value", mode))
     if key not in _MODES:
         raise ValueError(f"mode must be one of {sorted(_MODES)}, got {mode!r}")
     if start not in _STARTS:
         raise ValueError(f"start must be one of {list(_STARTS)}, got {start!r}")
+    if l_ce_initial is not None and start is not None:
+        raise ValueError("give start or l_ce_initial, not both")
     q = np.ascontiguousarray(q, dtype=np.float64)
     if q.ndim != 1 or q.size == 0:
         raise ValueError(f"q must be a non-empty 1-D array, got shape {q.shape}")
     n = q.size
     qd = _array(qd, n, "qd")
     values = _array(values, n, "values")
-    if data.qpos.size != model.nq or data.act.size != model.na or data.ten_length.size != model.ntendon:
+    if data is not None and (
+        data.qpos.size != model.nq or data.act.size != model.na or data.ten_length.size != model.ntendon
+    ):
         raise ValueError("data was not made for this model")
     records = np.empty((len(PLAYBACK_RECORDS), n))
     clipped = np.zeros(n, dtype=np.uint8)
     pb = _Playback(
-        step, fwd_position, fwd_velocity, _MODES[key], _STARTS[start], n,
+        step, fwd_position, fwd_velocity, make_data, delete_data,
+        0.0 if l_ce_initial is None else float(l_ce_initial),
+        _MODES[key], _START_GIVEN if l_ce_initial is not None else _STARTS[start], n,
         _index(actuator, model.nu, "actuator"), _index(act_adr, model.na, "act_adr"),
         _index(mtu_tendon, model.ntendon, "mtu_tendon"), -1, _index(qpos_adr, model.nq, "qpos_adr"),
         _index(dof_adr, model.nv, "dof_adr"), -1, q.ctypes.data, qd.ctypes.data, None, values.ctypes.data,
@@ -454,7 +471,9 @@ def play_stride(
         pb.exo_tendon = _index(exo_tendon, model.ntendon, "exo_tendon")
         stiffness = _array(exo_stiffness, n, "exo_stiffness")  # kept alive until the call returns
         pb.exo_stiffness = stiffness.ctypes.data
-    played = lib.mjmtu_play_stride(model._address, data._address, ctypes.byref(pb))
+    played = lib.mjmtu_play_stride(model._address, None if data is None else data._address, ctypes.byref(pb))
+    if played == -2:
+        raise MemoryError("MuJoCo could not allocate the mjData for the playback (mj_makeData failed)")
     if played != n:
         raise RuntimeError(f"mjmtu_play_stride refused the playback (returned {played})")
     return Playback(records, clipped.view(bool), int(pb.nonfinite_step))
@@ -466,8 +485,8 @@ def play_bare(m, q, qd, activation=None, *, data: mujoco.MjData | None = None) -
 
     ``m`` is a :class:`mjmtu.model.ShankFootModel` (its compiled model and indices are used); ``q``,
     ``qd`` the prescribed ankle angle and velocity; ``activation`` the ctrl values (zeros by default);
-    ``data`` an MjData of ``m.model`` to reuse (a new one by default; making one costs about 0.4 ms for
-    the bundled model, so pass it in when timing). Every step does the same work as a forward stride's
+    ``data`` an MjData of ``m.model`` to step, or None (the default) for the C code's own mjData, as
+    run_stride plays. Every step does the same work as a forward stride's
     (prescribe, record, mj_step, record), but without callbacks MuJoCo computes no muscle force or CE
     motion (the user actuator passes act through), so the records are not a simulation. Raises
     RuntimeError when any actuator callback is installed.
@@ -477,7 +496,6 @@ def play_bare(m, q, qd, activation=None, *, data: mujoco.MjData | None = None) -
     q = np.asarray(q, dtype=np.float64)
     if activation is None:
         activation = np.zeros(q.shape)
-    data = data if data is not None else mujoco.MjData(m.model)
     return play_stride(
         m.model, data, "activation", q, qd, activation, actuator=m.actuator_id, act_adr=m.act_adr,
         mtu_tendon=m.mtu_tendon_id, qpos_adr=m.qpos_adr, dof_adr=m.dof_adr,

@@ -535,6 +535,8 @@ static double isometric_fiber_length(const mtu_params* p, double l_mtu, double a
 /* MuJoCo entry points, passed in by address from the already loaded libmujoco: this library is not
  * linked against it (see the loader), so it can be built with the headers alone. */
 typedef void (*mjmtu_mj_fn)(const mjModel* m, mjData* d);
+typedef mjData* (*mjmtu_make_data_fn)(const mjModel* m);
+typedef void (*mjmtu_delete_data_fn)(mjData* d);
 
 enum { MJMTU_STRAIN = 0, MJMTU_ACTIVATION = 1, MJMTU_TRACK = 2 };
 
@@ -556,7 +558,7 @@ enum {
 
 /* How the CE length starts (run_stride's initial state); the ankle is first put at q[0] and
  * mj_fwdPosition computes the MTU length there. */
-enum { MJMTU_START_AS_IS = 0, MJMTU_START_ISOMETRIC = 1, MJMTU_START_TENDON = 2 };
+enum { MJMTU_START_AS_IS = 0, MJMTU_START_ISOMETRIC = 1, MJMTU_START_TENDON = 2, MJMTU_START_GIVEN = 3 };
 
 /* One stride to play. Mirrored field by field by native/__init__.py's _Playback (ctypes); the loader
  * compares sizeof with mjmtu_playback_size(). Arrays hold n doubles unless said otherwise. */
@@ -564,10 +566,14 @@ typedef struct {
   mjmtu_mj_fn step;         /* mj_step */
   mjmtu_mj_fn fwd_position; /* mj_fwdPosition (track mode, and any start but AS_IS) */
   mjmtu_mj_fn fwd_velocity; /* mj_fwdVelocity (track mode) */
+  mjmtu_make_data_fn make_data;     /* mj_makeData (when no mjData is given) */
+  mjmtu_delete_data_fn delete_data; /* mj_deleteData (when no mjData is given) */
+  double l_ce_initial;      /* the CE length of start GIVEN, m */
   int mode;                 /* MJMTU_STRAIN, MJMTU_ACTIVATION or MJMTU_TRACK */
   int start;                /* MJMTU_START_AS_IS: act as found; ISOMETRIC: the fiber at rest against
                                the tendon at activation clip(input[0]) (mtu.isometric_fiber_length);
-                               TENDON: L_MTU - L_SEE(input[0]) (the tendon carrying the target) */
+                               TENDON: L_MTU - L_SEE(input[0]) (the tendon carrying the target);
+                               GIVEN: l_ce_initial */
   int n;                    /* number of steps */
   int actuator;             /* muscle actuator id */
   int act_adr;              /* its act address (L_CE) */
@@ -631,23 +637,36 @@ static int all_finite(double a, double b, double c) {
   return isfinite(a) && isfinite(b) && isfinite(c);
 }
 
-/* Play a stride: the stepping loop of stride.run_stride, step for step. First the start: with a
- * start other than AS_IS the ankle is put at q[0], mj_fwdPosition gives the MTU length there, and
- * act gets the initial CE length. Then for k = 0..n-1: prescribe the ankle (qpos, qvel), set the
- * clutch's exo stiffness (this writes into the model: give it a private copy), set the muscle input
- * by mode, record act and ctrl, mj_step, record the results. The callbacks are whatever is
- * installed in MuJoCo (mjmtu's native ones, or none for a bare benchmark run). Returns n, or -1 for
- * an invalid mode or start, or a missing entry point or array. */
+/* Play a stride: the stepping loop of stride.run_stride, step for step, on d, or when d is NULL on an
+ * mjData of its own (made with make_data at the model's initial state, as a new Python MjData is, and
+ * deleted at the end: no Python object to build for it). First the start: GIVEN sets act; ISOMETRIC
+ * and TENDON put the ankle at q[0], let mj_fwdPosition compute the MTU length there, and set act to
+ * the initial CE length. Then for k = 0..n-1: prescribe the ankle (qpos, qvel), set the clutch's exo
+ * stiffness (this writes into the model: give it a private copy), set the muscle input by mode,
+ * record act and ctrl, mj_step, record the results. The callbacks are whatever is installed in
+ * MuJoCo (mjmtu's native ones, or none for a bare benchmark run). Returns n; -1 for an invalid mode
+ * or start or a missing entry point or array; -2 when make_data failed. */
 MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
-  int needs_position = pb->mode == MJMTU_TRACK || pb->start != MJMTU_START_AS_IS;
+  int needs_position = pb->mode == MJMTU_TRACK || pb->start == MJMTU_START_ISOMETRIC ||
+                       pb->start == MJMTU_START_TENDON;
   if (!pb->step || pb->mode < MJMTU_STRAIN || pb->mode > MJMTU_TRACK || pb->start < MJMTU_START_AS_IS ||
-      pb->start > MJMTU_START_TENDON || (needs_position && !pb->fwd_position) ||
-      (pb->mode == MJMTU_TRACK && !pb->fwd_velocity) || !pb->records || !pb->clipped || pb->n < 1) {
+      pb->start > MJMTU_START_GIVEN || (needs_position && !pb->fwd_position) ||
+      (pb->mode == MJMTU_TRACK && !pb->fwd_velocity) || !pb->records || !pb->clipped || pb->n < 1 ||
+      (!d && (!pb->make_data || !pb->delete_data))) {
     return -1;
+  }
+  mjData* own = NULL;
+  if (!d) {
+    own = d = pb->make_data(m);
+    if (!d) {
+      return -2;
+    }
   }
   const int n = pb->n;
   double* rec = pb->records;
-  if (pb->start != MJMTU_START_AS_IS) {
+  if (pb->start == MJMTU_START_GIVEN) {
+    d->act[pb->act_adr] = pb->l_ce_initial;
+  } else if (pb->start != MJMTU_START_AS_IS) {
     mtu_params p = params_of(m, pb->actuator);
     d->qpos[pb->qpos_adr] = pb->q[0];
     pb->fwd_position(m, d);
@@ -697,6 +716,9 @@ MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
     if (pb->nonfinite_step < 0 && !all_finite(l_ce, v_ce, force)) {
       pb->nonfinite_step = k;
     }
+  }
+  if (own) {
+    pb->delete_data(own);
   }
   return n;
 }
