@@ -21,7 +21,7 @@ from .actuator import default_implementation
 from .clutch import ClutchTiming
 from .data import StrainProfile, StrideData
 from .errors import InputError
-from .model import ShankFootModel, load_model, to_xml
+from .model import ShankFootModel, load_model, to_xml, with_overrides
 from .mtu import MuscleTendonParameters
 from .stride import StrideResult, run_stride
 
@@ -45,10 +45,12 @@ class StrideTask:
 
 
 def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
-    """Run some tasks one after another in this process (a top-level function so workers can run it)."""
+    """Run some tasks one after another in this process (a top-level function so workers can run it).
+    The batch's model is parsed once per chunk; each task recompiles it with its own parameters."""
     results = []
+    base = load_model(xml=xml)
     for task in tasks:
-        m = load_model(xml=xml, exo_stiffness=task.exo_stiffness, muscle=task.muscle)
+        m = with_overrides(base, exo_stiffness=task.exo_stiffness, muscle=task.muscle)
         results.append(run_stride(
             m, stride, mode=task.mode, strain=task.strain, activation=task.activation,
             target_force_n=task.target_force_n, clutch=task.clutch, callbacks=callbacks,

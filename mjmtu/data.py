@@ -376,15 +376,23 @@ class StrainProfile:
         return self._spline(np.mod(np.asarray(percent, dtype=float), 100.0), 1)
 
 
+_synthetic_strain: StrainProfile | None = None
+
+
 def synthetic_soleus_strain() -> StrainProfile:
     """The bundled SYNTHETIC soleus profile: spline through knots built from published landmarks
-    (Rubenson 2012, Cronin 2013; see ``bundled/soleus_strain_synthetic.csv``). Not measured data."""
-    path = _resource("soleus_strain_synthetic.csv")
-    table = _read_numeric_csv(path)
-    return StrainProfile(
-        table["percent_stride"], table["l_ce_norm"], synthetic=True,
-        source="SYNTHETIC soleus CE length profile from published landmarks (not measured)",
-    )
+    (Rubenson 2012, Cronin 2013; see ``bundled/soleus_strain_synthetic.csv``). Not measured data.
+    Read once per process (it is every strain-mode stride's default); its arrays are read-only."""
+    global _synthetic_strain
+    if _synthetic_strain is None:
+        table = _read_numeric_csv(_resource("soleus_strain_synthetic.csv"))
+        for column in table.values():
+            column.setflags(write=False)
+        _synthetic_strain = StrainProfile(
+            table["percent_stride"], table["l_ce_norm"], synthetic=True,
+            source="SYNTHETIC soleus CE length profile from published landmarks (not measured)",
+        )
+    return _synthetic_strain
 
 
 #: Plausible bounds of a soleus normalized fiber length in walking; outside them a user profile is

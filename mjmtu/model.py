@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import mujoco
@@ -71,6 +71,8 @@ class ShankFootModel:
     qpos_adr: int
     dof_adr: int
     act_adr: int
+    #: the longest MTU path over the ankle range, m (set at compile; L_SEE0 must be shorter)
+    longest_mtu_m: float = field(default=float("nan"), compare=False)
 
     @property
     def timestep(self) -> float:
@@ -156,7 +158,9 @@ def _find(getter, name: str, kind: str, where: str):
     return element
 
 
-def _compile(spec: mujoco.MjSpec, where: Path | None) -> ShankFootModel:
+def _compile(spec: mujoco.MjSpec, where: Path | None, longest_mtu_m: float | None = None) -> ShankFootModel:
+    """Compile and check. ``longest_mtu_m``: the longest MTU path over the ankle range when it is
+    already known (an override of muscle, exo or time step does not move the path), else computed."""
     w = _where(where)
     for getter, name, kind in (
         (spec.joint, ANKLE_JOINT, "joint"),
@@ -208,18 +212,21 @@ def _compile(spec: mujoco.MjSpec, where: Path | None) -> ShankFootModel:
         dof_adr=int(model.jnt_dofadr[jid]),
         act_adr=int(model.actuator_actadr[aid]),
     )
-    _check_slack_vs_geometry(smm, w)
+    if longest_mtu_m is None:
+        longest_mtu_m = _longest_mtu(smm)
+    smm = replace(smm, longest_mtu_m=longest_mtu_m)
+    if smm.muscle.l_see0 >= longest_mtu_m:
+        raise InputError(
+            f"{w}: L_SEE0 = {smm.muscle.l_see0:.4f} m is not shorter than the longest MTU path "
+            f"({longest_mtu_m:.4f} m over the ankle range): the tendon would never be taut"
+        )
     return smm
 
 
-def _check_slack_vs_geometry(m: ShankFootModel, where: str) -> None:
+def _longest_mtu(m: ShankFootModel) -> float:
+    """The longest MTU path (m) over the ankle's range (±0.7 rad when the joint is not limited)."""
     lo, hi = m.model.jnt_range[m.qpos_adr] if m.model.jnt_limited[m.qpos_adr] else (-0.7, 0.7)
-    l_mtu, _ = mtu_geometry(m, np.linspace(lo, hi, 15))
-    if m.muscle.l_see0 >= l_mtu.max():
-        raise InputError(
-            f"{where}: L_SEE0 = {m.muscle.l_see0:.4f} m is not shorter than the longest MTU path "
-            f"({l_mtu.max():.4f} m over the ankle range): the tendon would never be taut"
-        )
+    return float(mtu_geometry(m, np.linspace(lo, hi, 15))[0].max())
 
 
 def mtu_geometry(m: ShankFootModel, ankle_angle_rad: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
@@ -259,7 +266,7 @@ def with_overrides(
     spec = m.spec.copy()
     edit_spec(spec, muscle=muscle, exo_stiffness=exo_stiffness, exo_slack_angle=exo_slack_angle,
               timestep=timestep, where=_where(m.path))
-    return _compile(spec, m.path)
+    return _compile(spec, m.path, longest_mtu_m=m.longest_mtu_m)
 
 
 def muscle_with(m: ShankFootModel, **changes: float) -> MuscleTendonParameters:

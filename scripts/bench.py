@@ -212,7 +212,7 @@ def bench_opensim(stride_t: np.ndarray, angle: np.ndarray, activation: np.ndarra
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=21)
-    ap.add_argument("--batch-tasks", type=int, default=96)
+    ap.add_argument("--batch-tasks", type=int, default=192)
     ap.add_argument("--no-opensim", action="store_true")
     ap.add_argument("--out", type=Path, default=Path("bench.json"))
     args = ap.parse_args(argv)
@@ -236,7 +236,7 @@ def main(argv: list[str] | None = None) -> int:
     out["fit_s"] = median_s(lambda: fit_morphology(fit_problem(base, stride, strain)), max(5, args.repeats // 2))
     out["sweep_inverse_1000_s"] = median_s(lambda: run_sweep(fitted, stride, np.linspace(0, 400, 1000), forward=False), 5)
     out["sweep_forward_17_s"] = median_s(lambda: run_sweep(fitted, stride, np.arange(0, 401, 25.0), forward=True), 3)
-    out.update(bench_batch(fitted, stride, args.batch_tasks, max(3, args.repeats // 4)))
+    out.update(bench_batch(fitted, stride, args.batch_tasks, max(5, args.repeats // 3)))
     if not args.no_opensim:
         try:
             out.update(bench_opensim(ref.time_s, ref.ankle_angle_rad, activation, out["stride_forward_ms"], 5))
