@@ -1,6 +1,6 @@
 """mjmtu benchmark: one command, prints a table and writes bench.json.
 
-    python scripts/bench.py [--repeats 21] [--out bench.json]
+    python scripts/bench.py [--repeats 41] [--out bench.json]
 
 Everything is measured in this one run, side by side, and reported as medians over repeats; the
 timed variants of a ratio are interleaved (A, B, A, B, ...) so that load from other processes on a
@@ -14,7 +14,8 @@ shared machine falls on both (in rotating order, so none always runs first). Wha
   kinematics. Both run with
   MuJoCo's profiling timer off, as mjmtu's strides do (the mujoco bindings install a clock_gettime
   per stage; stride_bare_timer_on_ms shows the bare cost with it, as plain MuJoCo Python runs).
-- ratio_forward_to_bare: stride_forward_ms / stride_bare_ms.
+- ratio_forward_to_bare: the median over rounds of forward time / bare time in the same round (a
+  paired ratio: see paired_ratio). The other ratios of times measured side by side are paired too.
 - stride_loop_forward_ms / stride_loop_bare_ms / ratio_loop_forward_to_bare: the stepping loops
   alone (preallocated MjData), i.e. what the muscle callbacks add per step.
 - stride_python_callbacks_ms: the same stride with the readable Python callbacks and loop.
@@ -63,20 +64,30 @@ def _time(fn) -> float:
     return time.perf_counter() - t0
 
 
-def interleaved(fns: dict, repeats: int) -> dict[str, float]:
-    """Median seconds of each function, timed in turn and in rotating order (A, B, C, then B, C, A,
-    then C, A, B, ...) after one untimed round. Rotating matters: whichever call follows a stride
-    starts with caches another MjData and stepping loop have just churned, and runs up to 0.1 ms
-    slower for it; in a fixed order one variant would always pay that."""
+def interleaved(fns: dict, repeats: int) -> dict[str, list[float]]:
+    """Seconds of each function per round, timed in turn and in rotating order (A, B, C, then B, C,
+    A, then C, A, B, ...) after one untimed round. Rotating matters: whichever call follows a stride
+    starts with caches the last one churned; in a fixed order one variant would always pay that."""
     names = list(fns)
     for name in names:
         fns[name]()
-    times = {k: [] for k in fns}
+    times: dict[str, list[float]] = {k: [] for k in fns}
     for r in range(repeats):
         shift = r % len(names)
         for k in names[shift:] + names[:shift]:
             times[k].append(_time(fns[k]))
+    return times
+
+
+def medians(times: dict[str, list[float]]) -> dict[str, float]:
     return {k: statistics.median(v) for k, v in times.items()}
+
+
+def paired_ratio(times: dict[str, list[float]], a: str, b: str) -> float:
+    """Median over rounds of a's time over b's time in the same round. The machine's speed drifts
+    (other tenants come and go, at times halving it for seconds); a ratio of two calls made
+    milliseconds apart sees one speed, a ratio of medians can mix two."""
+    return statistics.median(x / y for x, y in zip(times[a], times[b]))
 
 
 def median_s(fn, repeats: int) -> float:
@@ -96,7 +107,8 @@ def bench_stride(m, stride, activation, repeats: int) -> dict:
     def bare_timer_on():
         play_bare(m, q, qd, activation)
 
-    whole = interleaved({"forward": forward, "bare": bare, "bare_timer_on": bare_timer_on}, repeats)
+    whole_times = interleaved({"forward": forward, "bare": bare, "bare_timer_on": bare_timer_on}, repeats)
+    whole = medians(whole_times)
 
     # the loops alone, on preallocated data: what the callbacks add per step
     data_f, data_b = mujoco.MjData(m.model), mujoco.MjData(m.model)
@@ -114,17 +126,18 @@ def bench_stride(m, stride, activation, repeats: int) -> dict:
         with profiling_timer_disabled():
             play_bare(m, q, qd, activation, data=data_b)
 
-    loops = interleaved({"forward": loop_forward, "bare": loop_bare}, repeats)
+    loop_times = interleaved({"forward": loop_forward, "bare": loop_bare}, repeats)
+    loops = medians(loop_times)
     py = median_s(lambda: run_stride(m, stride, mode="activation", activation=activation, callbacks="python"), max(3, repeats // 5))
     return {
         "stride_steps": int(t.size),
         "stride_forward_ms": whole["forward"] * 1e3,
         "stride_bare_ms": whole["bare"] * 1e3,
         "stride_bare_timer_on_ms": whole["bare_timer_on"] * 1e3,
-        "ratio_forward_to_bare": whole["forward"] / whole["bare"],
+        "ratio_forward_to_bare": paired_ratio(whole_times, "forward", "bare"),
         "stride_loop_forward_ms": loops["forward"] * 1e3,
         "stride_loop_bare_ms": loops["bare"] * 1e3,
-        "ratio_loop_forward_to_bare": loops["forward"] / loops["bare"],
+        "ratio_loop_forward_to_bare": paired_ratio(loop_times, "forward", "bare"),
         "stride_python_callbacks_ms": py * 1e3,
         "ratio_python_to_forward": py / whole["forward"],
     }
@@ -172,10 +185,11 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
     with cf.ProcessPoolExecutor(max_workers=1) as one, cf.ProcessPoolExecutor(max_workers=cores) as all_:
         _warm(one, 1)
         _warm(all_, cores)
-        times = interleaved({
+        batch_times = interleaved({
             "one": lambda: run_batch(m, stride, tasks, executor=one, chunks_per_worker=2),
             "all": lambda: run_batch(m, stride, tasks, executor=all_, chunks_per_worker=2),
         }, repeats)
+        times = medians(batch_times)
         serial = run_batch(m, stride, tasks, executor=None)
         parallel = run_batch(m, stride, tasks, executor=all_)
     identical = all(np.array_equal(a.table()[1], b.table()[1]) for a, b in zip(serial, parallel))
@@ -184,7 +198,7 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
         "batch_workers": cores,
         "batch_strides_per_s": len(tasks) / times["all"],
         "batch_strides_per_s_one_worker": len(tasks) / times["one"],
-        "batch_scaling": times["one"] / times["all"],
+        "batch_scaling": paired_ratio(batch_times, "one", "all"),
         "batch_parallel_equals_serial": identical,
     }
 
@@ -211,7 +225,7 @@ def bench_opensim(stride_t: np.ndarray, angle: np.ndarray, activation: np.ndarra
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=21)
+    ap.add_argument("--repeats", type=int, default=41)
     ap.add_argument("--batch-tasks", type=int, default=192)
     ap.add_argument("--no-opensim", action="store_true")
     ap.add_argument("--out", type=Path, default=Path("bench.json"))
