@@ -247,8 +247,8 @@ def native_callbacks() -> tuple:
     """
     lib = _open()
     callbacks = lib.mjmtu_act_gain, lib.mjmtu_act_bias, lib.mjmtu_act_dyn
-    for cb in callbacks:  # the library's function objects live as long as the process
-        _callback_addresses[id(cb)] = _address(cb)
+    if not _callback_addresses:  # the library's function objects live as long as the process
+        _callback_addresses.update((id(cb), _address(cb)) for cb in callbacks)
     return callbacks
 
 
