@@ -46,9 +46,9 @@ class StrideTask:
 
 def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
     """Run some tasks one after another in this process (a top-level function so workers can run it).
-    The batch's model is parsed once per chunk; each task recompiles it with its own parameters."""
+    The batch's model is parsed once per process; each task recompiles it with its own parameters."""
     results = []
-    base = load_model(xml=xml)
+    base = _parsed(xml)
     for task in tasks:
         m = with_overrides(base, exo_stiffness=task.exo_stiffness, muscle=task.muscle)
         results.append(run_stride(
@@ -56,6 +56,18 @@ def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callba
             target_force_n=task.target_force_n, clutch=task.clutch, callbacks=callbacks,
         ))
     return results
+
+
+_parsed_models: dict[str, ShankFootModel] = {}
+
+
+def _parsed(xml: str) -> ShankFootModel:
+    """The batch's base model, compiled once per worker process (tasks never modify it: overrides
+    compile a copy of its spec, and a clutch edits a copy of the compiled model)."""
+    if xml not in _parsed_models:
+        _parsed_models.clear()  # one batch model at a time is enough
+        _parsed_models[xml] = load_model(xml=xml)
+    return _parsed_models[xml]
 
 
 def _chunks(items: Sequence, n: int) -> list[Sequence]:
@@ -83,7 +95,7 @@ def run_batch(
     tasks: Iterable[StrideTask],
     *,
     executor: cf.Executor | None | str = "default",
-    chunks_per_worker: int = 2,
+    chunks_per_worker: int = 4,
     callbacks: str | None = None,
 ) -> list[StrideResult]:
     """Run every task's stride and return the results in task order.
@@ -91,7 +103,8 @@ def run_batch(
     ``executor``: "default" makes a process pool on all local cores for this call; None runs serially
     in this process; any process-based Executor is used as given (and not shut down). Tasks are sent in
     chunks (``chunks_per_worker`` per worker) so that inter-process traffic stays small against a
-    few-millisecond stride.
+    millisecond stride, while several chunks a worker let a worker that another process slows down
+    take fewer of them.
     """
     tasks = list(tasks)
     callbacks = callbacks or default_implementation()

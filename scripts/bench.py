@@ -186,8 +186,8 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
         _warm(one, 1)
         _warm(all_, cores)
         batch_times = interleaved({
-            "one": lambda: run_batch(m, stride, tasks, executor=one, chunks_per_worker=2),
-            "all": lambda: run_batch(m, stride, tasks, executor=all_, chunks_per_worker=2),
+            "one": lambda: run_batch(m, stride, tasks, executor=one),
+            "all": lambda: run_batch(m, stride, tasks, executor=all_),
         }, repeats)
         times = medians(batch_times)
         serial = run_batch(m, stride, tasks, executor=None)
