@@ -395,16 +395,12 @@ def _write_sweep(result, out: Path, fmt: str = "png") -> None:
 
 
 def _print_sweep(result) -> None:
-    o = result.outcomes
-    cols = (("k_exo_nm_per_rad", "k N·m/rad", "{:9.0f}"), ("peak_force_n", "peak F N", "{:9.0f}"),
-            ("mean_activation", "mean a", "{:8.3f}"), ("ce_excursion_m", "CE exc mm", "{:9.2f}"),
-            ("see_energy_returned_j", "SEE ret J", "{:9.2f}"), ("exo_energy_returned_j", "exo ret J", "{:9.2f}"),
-            ("metabolic_change_pct", "met %", "{:7.1f}"), ("compensatory_impulse_nms", "comp N·m·s", "{:10.3f}"),
-            ("forward_force_error_pct", "fwd err %", "{:9.2f}"))
-    print("  ".join(f"{h:>{len(f.format(0.0))}}" for _, h, f in cols))
-    for i in range(o["k_exo_nm_per_rad"].size):
-        scale = lambda name, v: v * 1e3 if name == "ce_excursion_m" else v  # noqa: E731
-        print("  ".join(f.format(scale(name, o[name][i])) for name, _, f in cols))
+    from .report import sweep_rows
+
+    headers, rows = sweep_rows(result)
+    widths = [max(len(h), *(len(row[j]) for row in rows)) for j, h in enumerate(headers)]
+    for line in [headers, *rows]:
+        print("  ".join(cell.rjust(w) for cell, w in zip(line, widths)))
     print(f"metabolic model: {result.metabolic_model}; data: {result.source}")
 
 

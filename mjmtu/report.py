@@ -18,23 +18,34 @@ def _fit_table(fit: FitResult) -> str:
     return "\n".join(lines)
 
 
-def _sweep_table(sweep: SweepResult) -> str:
+#: the sweep outcomes a table shows, in order: (outcome, header with unit, format, scale to that unit)
+SWEEP_COLUMNS = (
+    ("k_exo_nm_per_rad", "k_exo (N·m/rad)", "{:.0f}", 1),
+    ("peak_force_n", "peak F (N)", "{:.0f}", 1),
+    ("mean_activation", "mean a", "{:.3f}", 1),
+    ("ce_excursion_m", "CE excursion (mm)", "{:.1f}", 1e3),
+    ("see_energy_returned_j", "SEE recoil (J)", "{:.2f}", 1),
+    ("exo_energy_returned_j", "exo return (J)", "{:.2f}", 1),
+    ("ce_work_pos_j", "CE + work (J)", "{:.2f}", 1),
+    ("metabolic_change_pct", "PF metabolic Δ (%)", "{:+.1f}", 1),
+    ("compensatory_impulse_nms", "comp. impulse (N·m·s)", "{:.2f}", 1),
+    ("forward_force_error_pct", "fwd check err (%)", "{:.2f}", 1),
+)
+
+
+def sweep_rows(sweep: SweepResult) -> tuple[list[str], list[list[str]]]:
+    """The headers and the formatted rows (one per stiffness) of :data:`SWEEP_COLUMNS`."""
     o = sweep.outcomes
-    cols = (
-        ("k_exo_nm_per_rad", "k_exo (N·m/rad)", "{:.0f}", 1),
-        ("peak_force_n", "peak F (N)", "{:.0f}", 1),
-        ("mean_activation", "mean a", "{:.3f}", 1),
-        ("ce_excursion_m", "CE excursion (mm)", "{:.1f}", 1e3),
-        ("see_energy_returned_j", "SEE recoil (J)", "{:.2f}", 1),
-        ("exo_energy_returned_j", "exo return (J)", "{:.2f}", 1),
-        ("ce_work_pos_j", "CE + work (J)", "{:.2f}", 1),
-        ("metabolic_change_pct", "PF metabolic Δ (%)", "{:+.1f}", 1),
-        ("compensatory_impulse_nms", "comp. impulse (N·m·s)", "{:.2f}", 1),
-        ("forward_force_error_pct", "fwd check err (%)", "{:.2f}", 1),
-    )
-    lines = ["| " + " | ".join(h for _, h, _, _ in cols) + " |", "|" + "---:|" * len(cols)]
-    for i in range(o["k_exo_nm_per_rad"].size):
-        lines.append("| " + " | ".join(f.format(o[name][i] * s) for name, _, f, s in cols) + " |")
+    headers = [header for _, header, _, _ in SWEEP_COLUMNS]
+    rows = [[fmt.format(o[name][i] * scale) for name, _, fmt, scale in SWEEP_COLUMNS]
+            for i in range(o["k_exo_nm_per_rad"].size)]
+    return headers, rows
+
+
+def _sweep_table(sweep: SweepResult) -> str:
+    headers, rows = sweep_rows(sweep)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "---:|" * len(headers)]
+    lines += ["| " + " | ".join(row) + " |" for row in rows]
     return "\n".join(lines)
 
 
