@@ -42,6 +42,22 @@ def time_derivative(y: ArrayLike, t: ArrayLike) -> np.ndarray:
     return np.gradient(np.asarray(y, dtype=float), np.asarray(t, dtype=float), axis=-1)
 
 
+def ce_power(force_n: ArrayLike, v_ce_m_s: ArrayLike) -> np.ndarray:
+    """CE mechanical power F·V_CE (W); V_CE shortening positive, so + = the CE does positive work."""
+    return np.asarray(force_n, dtype=float) * np.asarray(v_ce_m_s, dtype=float)
+
+
+def see_power(force_n: ArrayLike, l_see_m: ArrayLike, t: ArrayLike) -> np.ndarray:
+    """SEE power F·dL_SEE/dt (W) along the last axis; + = the tendon stores energy, - = it returns it."""
+    return np.asarray(force_n, dtype=float) * time_derivative(l_see_m, t)
+
+
+def exo_power(moment_exo_nm: ArrayLike, ankle_angle_rad: ArrayLike, t: ArrayLike) -> np.ndarray:
+    """Exo spring power m_exo·dq/dt (W) along the last axis (plantarflexor moment, dorsiflexion angle
+    positive); + = the spring stores energy, - = it returns it."""
+    return np.asarray(moment_exo_nm, dtype=float) * time_derivative(ankle_angle_rad, t)
+
+
 def phi_minetti_alexander1997(v_norm: ArrayLike) -> np.ndarray:
     """Minetti & Alexander's dimensionless metabolic power φ(ṽ), ṽ = shortening velocity / V_max.
 

@@ -15,7 +15,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .energetics import integrate, metabolic_model, positive_and_negative_work, time_derivative
+from .energetics import (
+    ce_power,
+    exo_power,
+    integrate,
+    metabolic_model,
+    positive_and_negative_work,
+    see_power,
+    time_derivative,
+)
 from .mtu import MuscleTendonParameters, activation_from_force, tendon_length
 
 
@@ -120,9 +128,9 @@ def stride_outcomes(
     a = np.clip(inv.activation, 0.0, 1.0)
     l_ce_loaded = np.where(loaded, inv.l_ce_m, np.nan)
     v_loaded = np.where(loaded, inv.v_ce_m_s, np.nan)
-    p_ce = f * inv.v_ce_m_s
-    p_see = f * time_derivative(inv.l_see_m, t)
-    p_exo = inv.moment_exo_nm * time_derivative(kin.ankle_angle_rad, t)
+    p_ce = ce_power(f, inv.v_ce_m_s)
+    p_see = see_power(f, inv.l_see_m, t)
+    p_exo = exo_power(inv.moment_exo_nm, kin.ankle_angle_rad, t)
     out = {name: np.full(f.shape[0], np.nan) for name in OUTCOME_COLUMNS}
     out["k_exo_nm_per_rad"] = inv.k_exo_nm_per_rad
     out["peak_force_n"] = f.max(axis=1)

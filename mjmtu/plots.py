@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .energetics import time_derivative  # noqa: E402
+from .energetics import ce_power, exo_power, see_power  # noqa: E402
 from .fit import FitResult  # noqa: E402
 from .stride import StrideResult  # noqa: E402
 from .sweep import SweepResult  # noqa: E402
@@ -76,9 +76,10 @@ def plot_stride(result: StrideResult, path: str | Path) -> Path:
     ax3b.set_ylabel("SEE length (mm)", color="tab:purple")
     ax[4].plot(pct, result.activation, "tab:orange")
     ax[4].set_ylabel("activation (0-1)")
-    p_ce = result.force_n * result.v_ce_m_s  # shortening positive: positive power = CE does work
-    p_see = -result.force_n * time_derivative(result.l_see_m, t)  # positive = SEE returns energy
-    p_exo = -result.moment_exo_nm * time_derivative(result.ankle_angle_rad, t)  # positive = exo returns energy
+    # shown as power delivered: + = the CE does work, the SEE or the exo returns energy
+    p_ce = ce_power(result.force_n, result.v_ce_m_s)
+    p_see = -see_power(result.force_n, result.l_see_m, t)
+    p_exo = -exo_power(result.moment_exo_nm, result.ankle_angle_rad, t)
     ax[5].plot(pct, p_ce, "tab:green", label="CE")
     ax[5].plot(pct, p_see, "tab:purple", label="SEE")
     ax[5].plot(pct, p_exo, "tab:blue", label="exo")
@@ -111,8 +112,8 @@ def plot_sweep_timeseries(result: SweepResult, path: str | Path) -> Path:
     colors = _stiffness_colors(k)
     fig, axes = plt.subplots(3, 2, figsize=(10, 9), sharex=True)
     ax = axes.ravel()
-    p_see = -inv.force_n * time_derivative(inv.l_see_m, t)  # + = SEE returning energy
-    p_ce = inv.force_n * inv.v_ce_m_s  # + = CE doing positive work
+    p_see = -see_power(inv.force_n, inv.l_see_m, t)  # + = SEE returning energy
+    p_ce = ce_power(inv.force_n, inv.v_ce_m_s)  # + = CE doing positive work
     loaded = inv.force_n > 0
     panels = (
         (inv.force_n, "MTU force (N)"),

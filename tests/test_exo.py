@@ -164,3 +164,27 @@ def test_interrupted_sweep_resumes_to_the_same_result(fitted, stride, tmp_path):
     resumed = run_sweep(fitted, stride, k, checkpoint_dir=tmp_path, progress=lambda d, t: seen.append(d))
     assert seen[0] == 1  # the finished point was not recomputed
     assert np.array_equal(resumed.forward_force_n, full.forward_force_n)
+
+
+def test_element_powers_integrate_to_the_stored_energy(fitted):
+    """see_power and exo_power, integrated over a loading half-cycle, give the elastic energy of the
+    element's own law (quadrature of force over length / moment over angle); ce_power is F·V_CE."""
+    from scipy.integrate import quad
+
+    from mjmtu.mtu import tendon_force
+
+    p = fitted.muscle
+    t = np.linspace(0.0, 0.5, 5001)  # one loading half-cycle of a 1 s cycle
+    l_see = p.l_see0 + 0.004 * (1.0 - np.cos(2 * np.pi * t)) / 2  # slack to 4 mm of stretch
+    force = tendon_force(p, l_see)
+    stored = energetics.integrate(energetics.see_power(force, l_see, t), t)
+    expected, _ = quad(lambda x: float(tendon_force(p, x)), l_see[0], l_see[-1])
+    assert float(stored) == pytest.approx(expected, rel=1e-4)
+
+    k, q0 = 120.0, -0.09  # a linear spring engaged from q0, dorsiflexing 0.2 rad
+    q = q0 + 0.2 * (1.0 - np.cos(2 * np.pi * t)) / 2
+    moment = k * (q - q0)
+    exo = energetics.integrate(energetics.exo_power(moment, q, t), t)
+    assert float(exo) == pytest.approx(0.5 * k * 0.2**2, rel=1e-4)
+
+    assert energetics.ce_power([1000.0, 500.0], [0.1, -0.2]).tolist() == [100.0, -100.0]
