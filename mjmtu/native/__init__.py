@@ -23,11 +23,14 @@ process-global in MuJoCo.
 
 The library also plays a whole stride in C (:func:`play_stride`, the twin of the stepping loop of
 :func:`mjmtu.stride.run_stride`, which uses it when ``callbacks="native"``), so a stride costs about
-what MuJoCo's own stepping costs. It calls ``mj_step`` / ``mj_fwdPosition`` / ``mj_fwdVelocity``
-through their addresses in the libmujoco that the ``mujoco`` package has already loaded (the library is
-not linked against libmujoco), on the raw ``mjModel*`` / ``mjData*`` of the Python objects
-(``MjModel._address`` / ``MjData._address`` in the mujoco 4.0 bindings). :func:`play_bare` runs the same
-loop with no callbacks installed, as the benchmark's baseline.
+what MuJoCo's own stepping costs. It calls ``mj_step`` / ``mj_fwdPosition`` / ``mj_fwdVelocity`` (and
+``mj_makeData`` / ``mj_deleteData`` when it steps an mjData of its own, as run_stride's strides do:
+building a Python ``MjData`` costs about a third of a stride) through their addresses in the libmujoco
+that the ``mujoco`` package has already loaded (the library is not linked against libmujoco), on the
+raw ``mjModel*`` / ``mjData*`` of the Python objects (``MjModel._address`` / ``MjData._address`` in the
+mujoco 4.0 bindings). It also sets the initial CE length and derives every per-step record a
+:class:`mjmtu.stride.StrideResult` holds. :func:`play_bare` runs the same loop with no callbacks
+installed, as the benchmark's baseline.
 """
 
 from __future__ import annotations
