@@ -26,6 +26,10 @@ shared machine falls on both (in rotating order, so none always runs first). Wha
 - sweep_forward_17_s: the 17-point sweep 0:400:25 with the MuJoCo forward check, serial.
 - batch_strides_per_s, batch_scaling: a batch of strides on all cores; scaling = throughput on all
   cores / throughput on one worker process (both pools started and warmed before timing).
+- machine_scaling_same_work: what the machine itself gives: the same 100 strides run by one worker,
+  against a copy of them on every worker at once (no batching, no results sent back), as
+  cores * t_one / t_all: the reference for batch_scaling on this machine at that time (up to noise,
+  batch_scaling should not exceed it).
 - opensim_stride_ms, ratio_opensim_to_forward (when opensim is importable; `pip install .[bench]`):
   the same 1-DOF stride in OpenSim 4.6 (scripts/opensim_peer.py) at its matched accuracy (force within
   0.5 % of its own converged run), recording the force at every 1 ms like mjmtu's stride.
@@ -175,6 +179,16 @@ def _import_mjmtu(_: int) -> int:
     return os.getpid()
 
 
+def _strides_here(n: int) -> None:
+    """n activation-mode strides of the bundled model, in this (worker) process, returning nothing:
+    work with no batching, chunking or result traffic."""
+    from mjmtu.stride import run_stride as play
+
+    model, data = load_model(), load_moore2015()
+    for _ in range(n):
+        play(model, data, mode="activation", activation=np.full(1072, 0.1))
+
+
 def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
     ks = np.linspace(0, 250, n_tasks // 2)
     tasks = [StrideTask(exo_stiffness=float(k)) for k in ks] + [
@@ -190,6 +204,12 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
             "all": lambda: run_batch(m, stride, tasks, executor=all_),
         }, repeats)
         times = medians(batch_times)
+        # the machine's own scaling for this work: one copy of it on one worker, against one copy on
+        # every worker at once (no batching); cores * t_one / t_all, paired by round
+        same_work = interleaved({
+            "one": lambda: one.submit(_strides_here, 100).result(),
+            "all": lambda: [f.result() for f in [all_.submit(_strides_here, 100) for _ in range(cores)]],
+        }, repeats)
         serial = run_batch(m, stride, tasks, executor=None)
         parallel = run_batch(m, stride, tasks, executor=all_)
     identical = all(np.array_equal(a.table()[1], b.table()[1]) for a, b in zip(serial, parallel))
@@ -199,6 +219,7 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
         "batch_strides_per_s": len(tasks) / times["all"],
         "batch_strides_per_s_one_worker": len(tasks) / times["one"],
         "batch_scaling": paired_ratio(batch_times, "one", "all"),
+        "machine_scaling_same_work": cores * paired_ratio(same_work, "one", "all"),
         "batch_parallel_equals_serial": identical,
     }
 
