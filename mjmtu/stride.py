@@ -25,17 +25,17 @@ import mujoco
 import numpy as np
 from numpy.typing import ArrayLike
 
+from . import native
 from .actuator import default_implementation, installed_callbacks
 from .clutch import ClutchTiming, clutch_from_stride
 from .data import StrainProfile, StrideData, load_moore2015, synthetic_soleus_strain
 from .model import ShankFootModel, moment_arm
-from . import native
-from .native import PLAYBACK_RECORDS
 from .mtu import (
     activation_from_force,
     isometric_fiber_length,
     tendon_length,
 )
+from .native import PLAYBACK_RECORDS
 
 
 class DrivingMode(str, enum.Enum):
@@ -59,7 +59,9 @@ class StrideResult:
     """Time series of one stride at the simulation's time steps (SI units, conventions of DESIGN §2).
 
     Force is MTU tension, positive (MuJoCo's actuator force is its negative). Moments are internal
-    ankle moments, plantarflexor positive. v_ce_m_s is shortening positive.
+    ankle moments, plantarflexor positive. v_ce_m_s is shortening positive. time_s, percent_stride,
+    ankle_angle_rad and moment_net_nm are the stride's cached arrays, shared by every result of that
+    stride and read-only: copy one before changing it.
     """
 
     time_s: np.ndarray  #: s from heel strike
