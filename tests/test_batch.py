@@ -30,6 +30,31 @@ def test_parallel_batch_equals_serial_bit_for_bit(model, stride, tasks):
     assert not np.array_equal(serial[3].force_n, serial[4].force_n)
 
 
+class _ClusterLikeExecutor(cf.Executor):
+    """A stand-in for a cluster's executor (Dask's ``Client.get_executor()``, Ray's): a plain
+    ``concurrent.futures.Executor`` that is not a process pool and has no ``_max_workers``."""
+
+    def __init__(self) -> None:
+        self._inner = cf.ProcessPoolExecutor(max_workers=2)
+        self.submitted = 0
+
+    def submit(self, fn, /, *args, **kwargs):
+        self.submitted += 1
+        return self._inner.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait=True, **kwargs):
+        self._inner.shutdown(wait=wait)
+
+
+def test_any_executor_gives_the_serial_result(model, stride, tasks):
+    serial = run_batch(model, stride, tasks, executor=None)
+    with _ClusterLikeExecutor() as ex:
+        other = run_batch(model, stride, tasks, executor=ex)
+        assert ex.submitted > 1  # the batch really went out in pieces
+    for a, b in zip(serial, other):
+        assert np.array_equal(a.table()[1], b.table()[1])
+
+
 def test_thread_pools_are_refused(model, stride, tasks):
     with cf.ThreadPoolExecutor(2) as ex, pytest.raises(InputError, match="process-based"):
         run_batch(model, stride, tasks, executor=ex)
