@@ -556,15 +556,16 @@ enum {
   MJMTU_NRECORDS
 };
 
-/* How the CE length starts (run_stride's initial state); the ankle is first put at q[0] and
- * mj_fwdPosition computes the MTU length there. */
+/* How the CE length starts (run_stride's initial state): as found, in equilibrium with the first
+ * input (for these the ankle is first put at q[0] and mj_fwdPosition computes the MTU length there),
+ * or a given length. */
 enum { MJMTU_START_AS_IS = 0, MJMTU_START_ISOMETRIC = 1, MJMTU_START_TENDON = 2, MJMTU_START_GIVEN = 3 };
 
 /* One stride to play. Mirrored field by field by native/__init__.py's _Playback (ctypes); the loader
  * compares sizeof with mjmtu_playback_size(). Arrays hold n doubles unless said otherwise. */
 typedef struct {
   mjmtu_mj_fn step;         /* mj_step */
-  mjmtu_mj_fn fwd_position; /* mj_fwdPosition (track mode, and any start but AS_IS) */
+  mjmtu_mj_fn fwd_position; /* mj_fwdPosition (track mode, and the ISOMETRIC and TENDON starts) */
   mjmtu_mj_fn fwd_velocity; /* mj_fwdVelocity (track mode) */
   mjmtu_make_data_fn make_data;     /* mj_makeData (when no mjData is given) */
   mjmtu_delete_data_fn delete_data; /* mj_deleteData (when no mjData is given) */
