@@ -12,6 +12,7 @@ The model file names its parts; mjmtu finds them by these names:
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from dataclasses import dataclass, field, replace
@@ -158,9 +159,8 @@ def _find(getter, name: str, kind: str, where: str):
     return element
 
 
-def _compile(spec: mujoco.MjSpec, where: Path | None, longest_mtu_m: float | None = None) -> ShankFootModel:
-    """Compile and check. ``longest_mtu_m``: the longest MTU path over the ankle range when it is
-    already known (an override of muscle, exo or time step does not move the path), else computed."""
+def _compile(spec: mujoco.MjSpec, where: Path | None) -> ShankFootModel:
+    """Compile and check."""
     w = _where(where)
     for getter, name, kind in (
         (spec.joint, ANKLE_JOINT, "joint"),
@@ -173,6 +173,16 @@ def _compile(spec: mujoco.MjSpec, where: Path | None, longest_mtu_m: float | Non
         model = spec.compile()
     except Exception as exc:
         raise InputError(f"{w}: MuJoCo cannot compile the model ({exc})") from None
+    return _checked(spec, model, where)
+
+
+def _checked(
+    spec: mujoco.MjSpec, model: mujoco.MjModel, where: Path | None, longest_mtu_m: float | None = None
+) -> ShankFootModel:
+    """Check a compiled model and wrap it with its indices. ``longest_mtu_m``: the longest MTU path over
+    the ankle range when it is already known (an override of muscle, exo or time step does not move
+    the path), else computed."""
+    w = _where(where)
     aid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, MUSCLE_ACTUATOR)
     if (model.actuator_dyntype[aid], model.actuator_gaintype[aid], model.actuator_biastype[aid]) != (
         mujoco.mjtDyn.mjDYN_USER, mujoco.mjtGain.mjGAIN_USER, mujoco.mjtBias.mjBIAS_USER
@@ -262,11 +272,23 @@ def with_overrides(
     exo_slack_angle: float | None = None,
     timestep: float | None = None,
 ) -> ShankFootModel:
-    """A new compiled model from ``m``'s spec with parameters replaced (``m`` is unchanged)."""
+    """A new model from ``m`` with parameters replaced (``m`` is unchanged).
+
+    These parameters are numbers that MuJoCo's compiler copies into the compiled model as they are:
+    so the new model is a copy of ``m``'s compiled model with the edited spec's values written in (no
+    recompile; tests compare every array with a full recompile), and its spec is ``m``'s with the same
+    edits, for saving.
+    """
     spec = m.spec.copy()
     edit_spec(spec, muscle=muscle, exo_stiffness=exo_stiffness, exo_slack_angle=exo_slack_angle,
               timestep=timestep, where=_where(m.path))
-    return _compile(spec, m.path, longest_mtu_m=m.longest_mtu_m)
+    model = copy.copy(m.model)
+    model.actuator_dynprm[m.actuator_id] = spec.actuator(MUSCLE_ACTUATOR).dynprm
+    exo = spec.tendon(EXO_TENDON)
+    model.tendon_stiffness[m.exo_tendon_id] = exo.stiffness[0]
+    model.tendon_lengthspring[m.exo_tendon_id] = exo.springlength
+    model.opt.timestep = spec.option.timestep
+    return _checked(spec, model, m.path, longest_mtu_m=m.longest_mtu_m)
 
 
 def muscle_with(m: ShankFootModel, **changes: float) -> MuscleTendonParameters:

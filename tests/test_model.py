@@ -118,3 +118,49 @@ def test_two_models_do_not_share_parameters(model, stride):
     c = run_stride(model, stride)
     assert np.array_equal(a.force_n, c.force_n)
     assert b.force_n.max() > a.force_n.max() * 1.2
+
+
+def _model_arrays(mj: mujoco.MjModel) -> dict[str, np.ndarray]:
+    """Every numeric array of a compiled model, and its options."""
+    out = {}
+    for name in dir(mj):
+        if name.startswith("_"):
+            continue
+        value = getattr(mj, name)
+        if isinstance(value, np.ndarray) and value.dtype.kind in "fiub":
+            out[name] = value
+    for name in dir(mj.opt):
+        value = getattr(mj.opt, name)
+        if not name.startswith("_") and isinstance(value, (int, float, np.ndarray)) and not callable(value):
+            out["opt." + name] = np.asarray(value)
+    return out
+
+
+@pytest.mark.parametrize("overrides", [
+    {"muscle": MuscleTendonParameters.from_morphology(0.365, 300e3)},
+    {"exo_stiffness": 137.5},
+    {"exo_stiffness": 90.0, "exo_slack_angle": -0.07},
+    {"timestep": 0.0005},
+])
+def test_overrides_equal_a_full_recompile(model, overrides):
+    """with_overrides writes the edited values into a copy of the compiled model instead of compiling
+    again: every array of the result equals that of compiling the edited spec, and the spec agrees."""
+    from mjmtu.model import _compile
+
+    fast = with_overrides(model, **overrides)
+    full = _compile(fast.spec.copy(), fast.path)
+    a, b = _model_arrays(fast.model), _model_arrays(full.model)
+    assert a.keys() == b.keys() and len(a) > 100
+    different = [name for name in a if not np.array_equal(a[name], b[name], equal_nan=a[name].dtype.kind == "f")]
+    assert different == []
+    assert (fast.muscle, fast.exo, fast.longest_mtu_m) == (full.muscle, full.exo, full.longest_mtu_m)
+    for name in _changed(overrides):  # the override really reached the compiled model, not the caller's
+        assert not np.array_equal(_model_arrays(model.model)[name], a[name]), name
+        assert np.array_equal(_model_arrays(model.model)[name], _model_arrays(load_model().model)[name]), name
+
+
+def _changed(overrides: dict) -> list[str]:
+    """The compiled-model array each override writes (to check that it really changed)."""
+    names = {"muscle": "actuator_dynprm", "exo_stiffness": "tendon_stiffness", "exo_slack_angle": "tendon_lengthspring",
+             "timestep": "opt.timestep"}
+    return [names[k] for k in overrides]
