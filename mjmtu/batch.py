@@ -46,7 +46,7 @@ class StrideTask:
 
 def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
     """Run some tasks one after another in this process (a top-level function so workers can run it).
-    The batch's model is parsed once per process; each task recompiles it with its own parameters."""
+    The batch's model is parsed once per process; each task gets a copy with its own parameters.
     results = []
     base = _parsed(xml)
     for task in tasks:
@@ -63,7 +63,7 @@ _parsed_models: dict[str, ShankFootModel] = {}
 
 def _parsed(xml: str) -> ShankFootModel:
     """The batch's base model, compiled once per worker process (tasks never modify it: overrides
-    compile a copy of its spec, and a clutch edits a copy of the compiled model)."""
+    and a clutch edit copies of it)."""
     if xml not in _parsed_models:
         _parsed_models.clear()  # one batch model at a time is enough
         _parsed_models[xml] = load_model(xml=xml)
