@@ -46,7 +46,7 @@ class StrideTask:
 
 def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
     """Run some tasks one after another in this process (a top-level function so workers can run it).
-    The batch's model is parsed once per process; each task gets a copy with its own parameters.
+    The batch's model is parsed once per process; each task gets a copy with its own parameters."""
     results = []
     base = _parsed(xml)
     for task in tasks:
