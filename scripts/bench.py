@@ -185,8 +185,9 @@ def _strides_here(n: int) -> None:
     from mjmtu.stride import run_stride as play
 
     model, data = load_model(), load_moore2015()
+    activation = np.full(data.playback(model.timestep)[0].size, 0.1)
     for _ in range(n):
-        play(model, data, mode="activation", activation=np.full(1072, 0.1))
+        play(model, data, mode="activation", activation=activation)
 
 
 def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
