@@ -293,7 +293,7 @@ def _fit_uncertainty(args, m, stride, strain, out: Path) -> None:
     print("\n".join(uncertainty_markdown({"fit": unc})))
 
 
-STUDY_OUTPUTS = ("population.csv", "summary.json", "study.md", "run.json")
+STUDY_OUTPUTS = ("population.csv", "subjects.csv", "summary.json", "study.md", "run.json")
 
 
 def cmd_study(args) -> int:
@@ -313,27 +313,30 @@ def cmd_study(args) -> int:
         from .uncertainty import check_budget
 
         check_budget(args.uncertainty)
-    figures = tuple(f"{stem}.{args.format}" for stem in ("metabolic_by_speed", "k_see_by_subject"))
+    figures = tuple(f"{stem}.{args.format}" for stem in ("metabolic_by_speed", "k_see_by_subject", "k_see_by_profile"))
     with output_set(args.out, command="study", force=args.force, expected=STUDY_OUTPUTS + figures) as tmp:
         res = study_command(trials, k, tmp, jobs=jobs, scheduler=args.scheduler, local_cluster=args.local_cluster,
                             metabolic=args.metabolic, swing=args.swing, uncertainty=args.uncertainty,
-                            quiet=args.quiet, fmt=args.format)
+                            quiet=args.quiet, fmt=args.format, ce_profile=args.ce_profile)
     out = args.out
     s = res["summary"]
     for key, e in s["by_speed"].items():
         ks, ko = e["k_see_n_per_mm"], e["k_opt_Nm_per_rad"]
         print(f"{key} m/s (n = {e['n']}): K_SEE {ks['mean']:.0f} ± {(ks['sd'] or 0):.0f} N/mm; "
               f"k_opt {ko['mean']:.0f} ± {(ko['sd'] or 0):.0f} N·m/rad")
-    sp = s["k_see_spread"]
-    if sp["within_subject_sd"] is not None and sp["between_subject_sd_mean"] is not None:
-        print(f"K_SEE within-subject SD {sp['within_subject_sd']:.0f} N/mm vs between-subject SD "
-              f"{sp['between_subject_sd_mean']:.0f} N/mm")
+    for option, sp in s["k_see_spread_by_profile"].items():
+        if sp["within_subject_sd"] is not None and sp["between_subject_sd_mean"] is not None:
+            print(f"CE profile {option}: per-trial K_SEE within-subject SD {sp['within_subject_sd']:.0f} N/mm vs "
+                  f"between-subject SD {sp['between_subject_sd_mean']:.0f} N/mm (mean over speeds)")
+    ks = s["subject_level"][args.ce_profile]["k_see_n_per_mm"]
+    if ks["n"]:
+        print(f"subject-level K_SEE ({args.ce_profile}): {ks['mean']:.0f} ± {(ks['sd'] or 0):.0f} N/mm over {ks['n']} subjects")
     if "uncertainty" in s:
         from .study import uncertainty_markdown
 
         print("\n".join(uncertainty_markdown(s["uncertainty"])))
     print(f"{len(trials)} trials in {res['run']['elapsed_s']:.1f} s ({res['run']['engine']}); wrote {out / 'study.md'}, "
-          "population.csv, summary.json and figures")
+          "population.csv, subjects.csv, summary.json and figures")
     return 0
 
 
@@ -738,6 +741,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--speed", type=float, nargs="+", help="only trials at these speeds (0.8, 1.2, 1.6 m/s)")
     p.add_argument("--stiffness", default="0:250:25", help="START:STOP:STEP or a comma list, N·m/rad (default 0:250:25)")
     p.add_argument("--swing", choices=("passive", "profile"), default="passive", help="swing treatment of the fit (default passive)")
+    p.add_argument("--ce-profile", choices=("informed", "fixed"), default="informed",
+                   help="CE profile of the tendon used for population.csv's fit and sweet spot: informed (default; two "
+                        "profile parameters fitted per trial within Rubenson 2012's bounds) or fixed (the seed's one "
+                        "SYNTHETIC curve); both are always fitted and reported side by side")
     _add_metabolic_option(p)
     p.add_argument("--uncertainty", type=int, metavar="N", help="N model evaluations per trial (Morris, SALib; 12-1200)")
     p.add_argument("--jobs", type=int, help="worker processes: 1 to the number of CPUs (default: all of them, at most 8)")

@@ -35,6 +35,7 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import ArrayLike
 
+from .curves import fiber_force_length_passive_sawicki2016
 from .energetics import time_derivative
 from .errors import InputError
 from .mtu import MuscleTendonParameters, activation_from_force, fiber_force, tendon_length
@@ -98,27 +99,34 @@ def passive_equilibrium_force(p: MuscleTendonParameters, l_mtu_m: ArrayLike, ite
     the fibre's passive force, F = F_max·fL_pas((L_MTU - L_SEE(F))/L_CE0) (seed S1 at a = 0, S8).
 
     h(F) = F - F_pas(L_MTU - L_SEE(F)) rises with F (a larger force stretches the tendon and shortens
-    the fibre), h(0) <= 0 and h(F_pas at a slack tendon) >= 0, so bisection on that bracket converges;
-    ``iterations`` halvings leave an interval of 2^-80 of the bracket. Zero where the fibre has no
-    passive force at the length that leaves the tendon slack (the MTU is slack).
+    the fibre), h(0) <= 0 and h(F_pas at a slack tendon) >= 0, so bisection on that bracket converges
+    (also where h jumps: the S3 reading ``zero_below_l_ce0`` switches the passive force on at L_CE0,
+    and there the answer is the jump); at most ``iterations`` halvings, fewer once every bracket is
+    two adjacent floats. Zero where the fibre has no passive force at the length that leaves the
+    tendon slack (the MTU is slack).
     """
     l_mtu = np.asarray(l_mtu_m, dtype=float)
-    zero = np.zeros_like(l_mtu)
-    out = fiber_force(p, zero, l_mtu - p.l_see0, zero)
+    out = _passive_fiber_force(p, l_mtu - p.l_see0)
     taut = out > 0.0  # elsewhere the fibre is slack at the length that leaves the tendon slack: F = 0
     if not taut.any():
         return out
-    l_mtu, zero = l_mtu[taut], zero[taut]
+    l_mtu = l_mtu[taut]
     hi = out[taut]
-    lo = zero.copy()
+    lo = np.zeros_like(hi)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        h = mid - fiber_force(p, zero, l_mtu - tendon_length(p, mid), zero)
-        up = h > 0.0
+        if np.all((mid == lo) | (mid == hi)):
+            break  # adjacent floats everywhere: further halvings leave hi as it is
+        up = mid - _passive_fiber_force(p, l_mtu - tendon_length(p, mid)) > 0.0
         hi = np.where(up, mid, hi)
         lo = np.where(up, lo, mid)
     out[taut] = hi
     return out
+
+
+def _passive_fiber_force(p: MuscleTendonParameters, l_ce_m: np.ndarray) -> np.ndarray:
+    """F_max·fL_pas(L_CE/L_CE0) (N): :func:`mjmtu.mtu.fiber_force` at a = 0, to the bit (0·active = 0)."""
+    return p.f_max * fiber_force_length_passive_sawicki2016(l_ce_m / p.l_ce0, p.passive_zero_below_l_ce0)
 
 
 def fiber_capacity(p: MuscleTendonParameters, l_ce_m: ArrayLike, v_ce_m_s: ArrayLike) -> np.ndarray:

@@ -20,68 +20,163 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .ce_profiles import CE_PROFILE_OPTIONS, FASCICLE_SHARE_LAI2015, INFORMED_BOUNDS
 from .population import TrialInfo, load_moore2015_trial, trial_info
+
+#: Table S1 of Sawicki & Khan 2016: the experimental range of Achilles tendon stiffness, N/mm.
+K_SEE_RANGE_SAWICKI2016_N_PER_MM = (188.0, 805.0)
 
 POPULATION_COLUMNS = (
     "trial", "subject", "speed_m_s", "mass_kg", "excluded_from_mean", "n_cycles", "duration_s", "toe_off_percent",
     "l_mtu0_m", "l_ce0_m", "l_see0_m", "k_see_n_per_mm", "rmse_nm", "rmse_whole_stride_nm", "fit_converged",
-    "k_opt_Nm_per_rad", "k_opt_interior", "metabolic_change_at_opt_pct", "metabolic_total_at_k0_J",
+    "k_opt_Nm_per_rad", "k_opt_interior", "metabolic_change_at_opt_pct", "metabolic_total_at_k0_J", "ce_profile",
+    "k_see_fixed_n_per_mm", "rmse_fixed_nm", "k_see_informed_n_per_mm", "rmse_informed_nm", "l_stance", "l_peak",
+    "fascicle_share_fixed", "fascicle_share_informed",
+    "k_opt_Nm_per_rad_subject_tendon", "metabolic_change_at_opt_pct_subject_tendon",
 )
-STUDY_FILES = ("population.csv", "summary.json", "study.md")
+STUDY_FILES = ("population.csv", "subjects.csv", "summary.json", "study.md")
+
+
+def _informed_starts(fixed_l_mtu0: float, fixed_k_see: float, n: int = 1):
+    """Starts of the informed fit: from the fixed-profile fit's tendon, with the fixed curve's profile
+    and with a shorter one (under load the fibres may be shorter: Lai 2015)."""
+    from .ce_profiles import FIXED_PROFILE_PARAMETERS, InformedProfileParameters
+
+    return [(fixed_l_mtu0, fixed_k_see, [FIXED_PROFILE_PARAMETERS] * n),
+            (fixed_l_mtu0, fixed_k_see, [InformedProfileParameters(0.85, 0.75)] * n)]
 
 
 def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_alexander1997",
-              swing: str = "passive") -> dict:
-    """One trial's fit, inverse sweep and sweet spot, as plain data (a task: top level, picklable)."""
-    from .data import synthetic_soleus_strain
-    from .fit import fit_morphology, fit_problem
-    from .model import load_model, with_overrides
-    from .profile_timing import align_profile_to_stride, stride_toe_off
-    from .sweep import run_sweep
+              swing: str = "passive", ce_profile: str = "informed") -> dict:
+    """One trial's fits under both CE profile options, the inverse sweep and sweet spot with the
+    ``ce_profile`` option's tendon, as plain data (a task: top level, picklable)."""
+    from .ce_profiles import fascicle_share
+    from .fit import fit_morphology, whole_stride_rmse
+    from .model import load_model
+    from .profile_timing import stride_toe_off
+    from .tendon_fit import fit_tendon, profile_stride
 
     info = trial_info(trial)
     stride = load_moore2015_trial(trial)
     m = load_model()
-    strain = align_profile_to_stride(synthetic_soleus_strain(), stride)
-    fit = fit_morphology(fit_problem(m, stride, strain, swing_treatment=swing))
-    fitted = with_overrides(m, muscle=fit.params, exo_stiffness=0.0)
-    k = np.asarray(stiffness, dtype=float)
-    sweep = run_sweep(fitted, stride, k, forward=False, metabolic=metabolic)
-    spot = sweep.sweet_spot
-    p = fit.params
-    return {
+    ps = profile_stride(m, stride, swing, label=trial)
+    fixed = fit_morphology(ps.problem)
+    fixed_share = fascicle_share(ps.problem.l_ce_norm * fixed.params.l_ce0, ps.problem.l_mtu_m, ps.stance())
+    informed = fit_tendon([ps], "informed", starts=_informed_starts(fixed.params.l_mtu0, fixed.params.k_see))
+    inf_stride = informed.strides[0]
+    if ce_profile == "informed":
+        p, rmse, converged = informed.params, inf_stride.rmse_nm, informed.success
+        prob = ps.with_profile(inf_stride.profile)
+        whole = whole_stride_rmse(prob, prob.moment(p.l_mtu0, p.k_see))
+    else:
+        p, rmse, converged, whole = fixed.params, fixed.rmse_nm, fixed.success, fixed.rmse_whole_nm
+    row = {
         "trial": trial, "subject": info.subject, "speed_m_s": info.speed_m_s, "mass_kg": info.mass_kg,
         "excluded_from_mean": int(info.excluded_from_mean), "n_cycles": info.n_cycles,
-        "duration_s": stride.duration_s, "toe_off_percent": stride_toe_off(stride).percent,
+        "duration_s": stride.duration_s, "toe_off_percent": stride_toe_off(stride).percent, "ce_profile": ce_profile,
         "l_mtu0_m": p.l_mtu0, "l_ce0_m": p.l_ce0, "l_see0_m": p.l_see0, "k_see_n_per_mm": p.k_see / 1e3,
-        "rmse_nm": fit.rmse_nm, "rmse_whole_stride_nm": fit.rmse_whole_nm, "fit_converged": int(fit.success),
-        "k_opt_Nm_per_rad": spot["k_opt_Nm_per_rad"], "k_opt_interior": int(spot["interior"]),
-        "metabolic_change_at_opt_pct": spot["metabolic_change_pct"],
-        "metabolic_total_at_k0_J": float(sweep.outcomes["metabolic_total_J"][0]),
-        "stiffness_Nm_per_rad": [float(x) for x in k],
-        "metabolic_change_pct": [float(x) for x in sweep.outcomes["metabolic_total_change_pct"]],
+        "rmse_nm": rmse, "rmse_whole_stride_nm": whole, "fit_converged": int(converged),
+        "k_see_fixed_n_per_mm": fixed.params.k_see / 1e3, "l_mtu0_fixed_m": fixed.params.l_mtu0,
+        "rmse_fixed_nm": fixed.rmse_nm, "fascicle_share_fixed": fixed_share,
+        "k_see_informed_n_per_mm": informed.params.k_see / 1e3, "l_mtu0_informed_m": informed.params.l_mtu0,
+        "rmse_informed_nm": inf_stride.rmse_nm, "fascicle_share_informed": inf_stride.fascicle_share,
+        "l_stance": inf_stride.profile.l_stance, "l_peak": inf_stride.profile.l_peak,
     }
+    row.update(_sweet_spot_columns(m, stride, p, stiffness, metabolic))
+    return row
+
+
+def _sweet_spot_columns(m, stride, params, stiffness: Sequence[float], metabolic: str, suffix: str = "") -> dict:
+    """The inverse sweep of one trial with the tendon ``params``: its sweet spot and change curve."""
+    from .model import with_overrides
+    from .sweep import run_sweep
+
+    k = np.asarray(stiffness, dtype=float)
+    sweep = run_sweep(with_overrides(m, muscle=params, exo_stiffness=0.0), stride, k, forward=False, metabolic=metabolic)
+    spot = sweep.sweet_spot
+    out = {"k_opt_Nm_per_rad": spot["k_opt_Nm_per_rad"], "k_opt_interior": int(spot["interior"]),
+           "metabolic_change_at_opt_pct": spot["metabolic_change_pct"]}
+    if suffix:
+        return {f"{name}{suffix}": v for name, v in out.items()}
+    return {**out, "metabolic_total_at_k0_J": float(sweep.outcomes["metabolic_total_J"][0]),
+            "stiffness_Nm_per_rad": [float(x) for x in k],
+            "metabolic_change_pct": [float(x) for x in sweep.outcomes["metabolic_total_change_pct"]]}
+
+
+def run_subject(subject: str, trial_rows: Sequence[dict], stiffness: Sequence[float],
+                metabolic: str = "minetti_alexander1997", swing: str = "passive", ce_profile: str = "informed") -> dict:
+    """One subject's subject-level fits (one tendon across the subject's trials) under both CE profile
+    options, started from the per-trial fits in ``trial_rows``, and each trial's sweet spot with the
+    ``ce_profile`` option's subject-level tendon (a task: top level, picklable)."""
+    from .ce_profiles import InformedProfileParameters
+    from .model import load_model
+    from .tendon_fit import fit_tendon, profile_stride
+
+    rows = sorted(trial_rows, key=lambda r: r["speed_m_s"])
+    m = load_model()
+    strides = [load_moore2015_trial(r["trial"]) for r in rows]
+    ps = [profile_stride(m, s, swing, label=r["trial"]) for s, r in zip(strides, rows)]
+    med = lambda name: float(np.median([r[name] for r in rows]))  # noqa: E731
+    fixed = fit_tendon(ps, "fixed", starts=[(med("l_mtu0_fixed_m"), med("k_see_fixed_n_per_mm") * 1e3, None)])
+    per_trial_profiles = [InformedProfileParameters(r["l_stance"], r["l_peak"]) for r in rows]
+    informed = fit_tendon(ps, "informed", starts=[(med("l_mtu0_informed_m"), med("k_see_informed_n_per_mm") * 1e3,
+                                                   per_trial_profiles)])
+    chosen = informed if ce_profile == "informed" else fixed
+    out = {"subject": subject, "excluded_from_mean": int(rows[0]["excluded_from_mean"]), "n_trials": len(rows),
+           "ce_profile": ce_profile, "trials": [r["trial"] for r in rows],
+           "speeds_m_s": [r["speed_m_s"] for r in rows], "fits": {"fixed": fixed.to_json(), "informed": informed.to_json()},
+           "per_trial_rmse_nm": {"fixed": [r["rmse_fixed_nm"] for r in rows],
+                                 "informed": [r["rmse_informed_nm"] for r in rows]},
+           "sweet_spot": [_sweet_spot_columns(m, s, chosen.params, stiffness, metabolic, "_subject_tendon")
+                          for s in strides]}
+    return out
 
 
 def run_study(
     trials: Sequence[TrialInfo], stiffness: Sequence[float], *, executor: cf.Executor | None = None,
     metabolic: str = "minetti_alexander1997", swing: str = "passive", progress: Callable[[int], None] | None = None,
-    task: Callable = run_trial, timeout_s: float | None = None,
+    task: Callable = run_trial, timeout_s: float | None = None, ce_profile: str = "informed",
 ) -> list[dict]:
     """Every trial's :func:`run_trial` (on ``executor`` when given), sorted by trial.
     ``timeout_s`` bounds the whole study (TimeoutError past it)."""
+    k = [float(x) for x in stiffness]
+    calls = [(t.trial, k, metabolic, swing, ce_profile) for t in trials]
+    return sorted(_run_tasks(task, calls, executor, progress, timeout_s), key=lambda r: r["trial"])
+
+
+def run_subjects(
+    rows: Sequence[dict], stiffness: Sequence[float], *, executor: cf.Executor | None = None,
+    metabolic: str = "minetti_alexander1997", swing: str = "passive", progress: Callable[[int], None] | None = None,
+    timeout_s: float | None = None, ce_profile: str = "informed",
+) -> list[dict]:
+    """Every subject's :func:`run_subject` from the per-trial ``rows`` (on ``executor`` when given),
+    sorted by subject; the rows gain the sweet spot with their subject's tendon."""
+    k = [float(x) for x in stiffness]
+    by_subject: dict[str, list[dict]] = {}
+    for r in rows:
+        by_subject.setdefault(r["subject"], []).append(r)
+    calls = [(subj, by_subject[subj], k, metabolic, swing, ce_profile) for subj in sorted(by_subject)]
+    subjects = sorted(_run_tasks(run_subject, calls, executor, progress, timeout_s), key=lambda r: r["subject"])
+    for subj in subjects:
+        for trial, spot in zip(subj["trials"], subj["sweet_spot"]):
+            next(r for r in rows if r["trial"] == trial).update(spot)
+    return subjects
+
+
+def _run_tasks(task: Callable, calls: Sequence[tuple], executor: cf.Executor | None,
+               progress: Callable[[int], None] | None, timeout_s: float | None) -> list:
+    """``task(*call)`` for every call, here or on ``executor``; results in completion order."""
     from .batch import check_process_executor
 
     check_process_executor(executor)
-    k = [float(x) for x in stiffness]
     rows = []
     if executor is None:
-        for t in trials:
-            rows.append(task(t.trial, k, metabolic, swing))
+        for call in calls:
+            rows.append(task(*call))
             if progress:
                 progress(1)
     else:
-        futures = [executor.submit(task, t.trial, k, metabolic, swing) for t in trials]
+        futures = [executor.submit(task, *call) for call in calls]
         try:
             for f in cf.as_completed(futures, timeout=timeout_s):
                 rows.append(f.result())
@@ -91,7 +186,7 @@ def run_study(
             for f in futures:
                 f.cancel()
             raise
-    return sorted(rows, key=lambda r: r["trial"])
+    return rows
 
 
 def _stats(values: Sequence[float]) -> dict:
@@ -106,31 +201,33 @@ def _speed_key(speed: float) -> str:
     return f"{speed:g}"
 
 
-def k_see_spreads(rows: Sequence[dict]) -> dict:
+def k_see_spreads(rows: Sequence[dict], key: str = "k_see_n_per_mm") -> dict:
     """Within-subject against between-subject spread of K_SEE (N/mm), included trials only.
 
     within_subject_sd: the mean over subjects with at least two speeds of the SD (ddof = 1) of their
     K_SEE across their speeds. between_subject_sd: at each speed, the SD (ddof = 1) across subjects;
     and their mean over speeds. A tendon does not change with walking speed, so a physiological fit has
     within << between. within_subject_sd_speed_removed is the same within-subject SD after subtracting
-    each speed's mean K_SEE (what is left once a common speed trend is taken out)."""
+    each speed's mean K_SEE (what is left once a common speed trend is taken out). ``key``: the rows'
+    K_SEE column (N/mm): that of the study's CE profile option, or ``k_see_fixed_n_per_mm`` /
+    ``k_see_informed_n_per_mm`` for one option."""
     inc = [r for r in rows if not r["excluded_from_mean"]]
     speeds = sorted({r["speed_m_s"] for r in inc})
-    speed_mean = {s: float(np.mean([r["k_see_n_per_mm"] for r in inc if r["speed_m_s"] == s])) for s in speeds}
+    speed_mean = {s: float(np.mean([r[key] for r in inc if r["speed_m_s"] == s])) for s in speeds}
     by_subject: dict[str, list[dict]] = {}
     for r in inc:
         by_subject.setdefault(r["subject"], []).append(r)
     within, within_removed, per_subject, rising = [], [], {}, 0
     for subj in sorted(by_subject):
-        ks = [r["k_see_n_per_mm"] for r in sorted(by_subject[subj], key=lambda r: r["speed_m_s"])]
+        ks = [r[key] for r in sorted(by_subject[subj], key=lambda r: r["speed_m_s"])]
         if len(ks) >= 2:
             sd = float(np.std(ks, ddof=1))
             rising += bool(np.all(np.diff(ks) > 0))
             within.append(sd)
-            within_removed.append(float(np.std([r["k_see_n_per_mm"] - speed_mean[r["speed_m_s"]]
+            within_removed.append(float(np.std([r[key] - speed_mean[r["speed_m_s"]]
                                                 for r in by_subject[subj]], ddof=1)))
             per_subject[subj] = {"n_speeds": len(ks), "sd_across_speeds": sd, "mean": float(np.mean(ks))}
-    between = {_speed_key(s): _stats([r["k_see_n_per_mm"] for r in inc if r["speed_m_s"] == s])["sd"] for s in speeds}
+    between = {_speed_key(s): _stats([r[key] for r in inc if r["speed_m_s"] == s])["sd"] for s in speeds}
     b = [v for v in between.values() if v is not None]
     w = float(np.mean(within)) if within else None
     bm = float(np.mean(b)) if b else None
@@ -159,9 +256,14 @@ def summarize(rows: Sequence[dict], settings: dict | None = None) -> dict:
         rs = [r for r in inc if r["speed_m_s"] == s]
         curves = np.array([r["metabolic_change_pct"] for r in rs])
         entry = {"n": len(rs), "trials": [r["trial"] for r in rs]}
-        for name in ("mass_kg", "l_mtu0_m", "k_see_n_per_mm", "rmse_nm", "k_opt_Nm_per_rad", "metabolic_change_at_opt_pct"):
+        for name in ("mass_kg", "l_mtu0_m", "k_see_n_per_mm", "rmse_nm", "k_opt_Nm_per_rad", "metabolic_change_at_opt_pct",
+                     "k_see_fixed_n_per_mm", "rmse_fixed_nm", "k_see_informed_n_per_mm", "rmse_informed_nm",
+                     "l_stance", "l_peak", "fascicle_share_fixed", "fascicle_share_informed",
+                     "k_opt_Nm_per_rad_subject_tendon", "metabolic_change_at_opt_pct_subject_tendon"):
             entry[name] = {key: v for key, v in _stats([r[name] for r in rs]).items() if key != "n"}
         entry["k_opt_interior_count"] = int(sum(r["k_opt_interior"] for r in rs))
+        entry["informed_profile_at_a_bound_count"] = int(sum(_at_bound(r) for r in rs))
+        entry["informed_l_peak_at_lower_bound_count"] = int(sum(abs(r["l_peak"] - INFORMED_BOUNDS[1][0]) < 1e-4 for r in rs))
         entry["metabolic_change_pct_by_stiffness"] = {
             "stiffness_Nm_per_rad": k,
             "mean": [float(x) for x in curves.mean(axis=0)],
@@ -174,14 +276,90 @@ def summarize(rows: Sequence[dict], settings: dict | None = None) -> dict:
     return {
         "by_speed": by_speed,
         "k_see_spread": k_see_spreads(rows),
+        "k_see_spread_by_profile": {option: k_see_spreads(rows, f"k_see_{option}_n_per_mm") for option in CE_PROFILE_OPTIONS},
         "excluded_trials": [{n: r[n] for n in ("trial", "subject", "speed_m_s", "k_see_n_per_mm", "rmse_nm",
                                                "k_opt_Nm_per_rad", "metabolic_change_at_opt_pct")} for r in exc],
         "excluded_policy": ("trials with excluded_from_mean = 1 (subject S03: 'ankle moments are odd', per the data's "
                             "provenance) are in population.csv, flagged, and left out of every statistic here"),
         "n_trials": len(rows), "n_included": len(inc),
         "settings": settings or {},
-        "synthetic_inputs": "the CE length profile is SYNTHETIC (literature landmarks, not measured), aligned to each trial's toe-off",
+        "synthetic_inputs": ("the CE length profiles are SYNTHETIC (literature landmarks, not measured), aligned to each "
+                             "trial's toe-off; the informed profile's two parameters are fitted within published bounds"),
     }
+
+
+def subject_level_summary(subjects: Sequence[dict], ce_profile: str = "informed") -> dict:
+    """summary.json's ``subject_level``: under each CE profile option, the subject-level tendon's
+    K_SEE over subjects (and how many lie in Table S1's range), and at each speed the mean S11 RMSE of
+    the subject-level fit against the per-trial fits with the same option (included subjects only)."""
+    inc = [s for s in subjects if not s["excluded_from_mean"]]
+    out = {"ce_profile": ce_profile, "k_see_range_table_s1_n_per_mm": list(K_SEE_RANGE_SAWICKI2016_N_PER_MM),
+           "n_subjects": len(inc), "excluded_subjects": [s["subject"] for s in subjects if s["excluded_from_mean"]],
+           "definition": ("subject-level: one tendon per subject across its speeds (profile parameters free per "
+                          "speed with the informed option); ratio = mean over subjects of the subject-level fit's "
+                          "RMSE at that speed / the same mean for the per-trial fits with the same option")}
+    lo, hi = K_SEE_RANGE_SAWICKI2016_N_PER_MM
+    for option in CE_PROFILE_OPTIONS:
+        ks = [s["fits"][option]["k_see_n_per_mm"] for s in inc]
+        entry = {"k_see_n_per_mm": _stats(ks), "n_in_table_s1_range": int(sum(lo <= k <= hi for k in ks)),
+                 "outside_table_s1_range": {s["subject"]: s["fits"][option]["k_see_n_per_mm"] for s in inc
+                                            if not lo <= s["fits"][option]["k_see_n_per_mm"] <= hi},
+                 "by_speed": {}}
+        speeds = sorted({v for s in inc for v in s["speeds_m_s"]})
+        for sp in speeds:
+            subj_rmse = [f["rmse_nm"] for s in inc for v, f in zip(s["speeds_m_s"], s["fits"][option]["strides"]) if v == sp]
+            trial_rmse = [r for s in inc for v, r in zip(s["speeds_m_s"], s["per_trial_rmse_nm"][option]) if v == sp]
+            at_bound = 0
+            if option == "informed":
+                at_bound = sum(_at_bound(f) for s in inc for v, f in zip(s["speeds_m_s"], s["fits"][option]["strides"]) if v == sp)
+            entry["by_speed"][_speed_key(sp)] = {
+                "n": len(subj_rmse), "rmse_subject_level_nm": _stats(subj_rmse)["mean"],
+                "rmse_per_trial_nm": _stats(trial_rmse)["mean"],
+                "ratio": _stats(subj_rmse)["mean"] / _stats(trial_rmse)["mean"] if trial_rmse else None,
+                "profile_parameters_at_a_bound": at_bound,
+            }
+        out[option] = entry
+    return out
+
+
+def _at_bound(stride_fit: dict, tol: float = 1e-4) -> int:
+    """1 when either informed profile parameter of a stride's fit sits on a bound of INFORMED_BOUNDS."""
+    return int(any(abs(stride_fit[name] - b) < tol for name, bounds in zip(("l_stance", "l_peak"), INFORMED_BOUNDS)
+                   for b in bounds))
+
+
+SUBJECT_SPEEDS = (0.8, 1.2, 1.6)
+
+
+def subjects_csv_text(subjects: Sequence[dict]) -> str:
+    """subjects.csv: one row per subject; the study's option's subject-level tendon and, per speed, its
+    RMSE, the per-trial fit's RMSE, the fitted profile and the sweet spot with that tendon; then the
+    other option's K_SEE and RMSE. Empty cells where a subject has no trial at a speed."""
+    header = ["subject", "excluded_from_mean", "n_trials", "ce_profile", "l_mtu0_m", "l_ce0_m", "l_see0_m",
+              "k_see_n_per_mm"]
+    per_speed = ("rmse_nm", "per_trial_rmse_nm", "l_stance", "l_peak", "k_opt_Nm_per_rad", "metabolic_change_at_opt_pct")
+    header += [f"{name}_{sp:g}" for name in per_speed for sp in SUBJECT_SPEEDS]
+    header += ["k_see_fixed_n_per_mm", "k_see_informed_n_per_mm"]
+    header += [f"rmse_{option}_nm_{sp:g}" for option in CE_PROFILE_OPTIONS for sp in SUBJECT_SPEEDS]
+    lines = [",".join(header)]
+    for s in subjects:
+        fit = s["fits"][s["ce_profile"]]
+        at = {v: i for i, v in enumerate(s["speeds_m_s"])}
+
+        def cell(values, sp):
+            return "" if sp not in at or values[at[sp]] is None else _cell(values[at[sp]])
+        strides = fit["strides"]
+        cols = {"rmse_nm": [f["rmse_nm"] for f in strides], "per_trial_rmse_nm": s["per_trial_rmse_nm"][s["ce_profile"]],
+                "l_stance": [f["l_stance"] for f in strides], "l_peak": [f["l_peak"] for f in strides],
+                "k_opt_Nm_per_rad": [x["k_opt_Nm_per_rad_subject_tendon"] for x in s["sweet_spot"]],
+                "metabolic_change_at_opt_pct": [x["metabolic_change_at_opt_pct_subject_tendon"] for x in s["sweet_spot"]]}
+        row = [s["subject"], _cell(s["excluded_from_mean"]), _cell(s["n_trials"]), s["ce_profile"], _cell(fit["l_mtu0_m"]),
+               _cell(fit["l_ce0_m"]), _cell(fit["l_see0_m"]), _cell(fit["k_see_n_per_mm"])]
+        row += [cell(cols[name], sp) for name in per_speed for sp in SUBJECT_SPEEDS]
+        row += [_cell(s["fits"][o]["k_see_n_per_mm"]) for o in CE_PROFILE_OPTIONS]
+        row += [cell([f["rmse_nm"] for f in s["fits"][o]["strides"]], sp) for o in CE_PROFILE_OPTIONS for sp in SUBJECT_SPEEDS]
+        lines.append(",".join(row))
+    return "\n".join(lines) + "\n"
 
 
 def population_csv_text(rows: Sequence[dict]) -> str:
@@ -233,24 +411,7 @@ def study_markdown(rows: Sequence[dict], summary: dict, run: dict, fig_ext: str 
     L += ["", f"![metabolic change by speed](metabolic_by_speed.{fig_ext})", "",
           "Each curve is the mean over the speed's trials of the total ankle-muscle (plantarflexor + tibialis anterior) "
           "metabolic change from k = 0; the band is ± 1 SD across trials.", "",
-          "## Is the fitted tendon a property of the subject?", ""]
-    sp = s["k_see_spread"]
-    between = ", ".join(f"{k} m/s: {_fmt(v, '.0f')}" for k, v in sp["between_subject_sd_by_speed"].items())
-    L += [f"A subject's tendon does not change with walking speed, so the K_SEE fitted to one subject at three speeds "
-          f"should vary less than K_SEE across subjects. Over {sp['n_subjects']} subjects: within-subject SD "
-          f"**{_fmt(sp['within_subject_sd'], '.0f')} N/mm** (mean over subjects of the SD across their speeds) against a "
-          f"between-subject SD of **{_fmt(sp['between_subject_sd_mean'], '.0f')} N/mm** (mean over speeds; {between}), "
-          f"ratio {_fmt(sp['ratio_within_to_between'], '.2f')}. With each speed's mean K_SEE removed, the within-subject SD "
-          f"is {_fmt(sp['within_subject_sd_speed_removed'], '.0f')} N/mm.", "",
-          f"![K_SEE per subject](k_see_by_subject.{fig_ext})", "",
-          (f"**Reading.** The within-subject spread is not small against the between-subject spread, and the fitted "
-           f"K_SEE rises with speed in {sp['n_subjects_rising_with_speed']} of {sp['n_subjects']} subjects: the fit does "
-           "not behave as a property of the subject's tendon. The CE profile is one synthetic shape at every speed "
-           "(only its timing follows the trial), so what the real fascicles do differently at another speed is "
-           "absorbed by K_SEE. This is a limitation of the synthetic profile, not a finding about tendons."
-           if (sp["ratio_within_to_between"] or 0) > 0.5 else
-           "**Reading.** The within-subject spread is well below the between-subject spread: the fitted K_SEE "
-           "behaves as a property of the subject."), "",
+          "## Is the fitted tendon a property of the subject?", ""] + tendon_markdown(s, fig_ext) + [
           "## Excluded trials", "", s["excluded_policy"] + ".", ""]
     for r in s["excluded_trials"]:
         L.append(f"- {r['trial']} ({r['speed_m_s']:g} m/s): K_SEE {r['k_see_n_per_mm']:.0f} N/mm, RMSE {r['rmse_nm']:.1f} N·m, "
@@ -268,6 +429,72 @@ def study_markdown(rows: Sequence[dict], summary: dict, run: dict, fig_ext: str 
     L += ["", "Files: population.csv (one row per trial), summary.json (by speed, spreads, excluded trials), "
           "run.json (engine and timing), the figures.", ""]
     return "\n".join(L)
+
+
+def tendon_markdown(s: dict, fig_ext: str = "png") -> list[str]:
+    """study.md's tendon section: the per-trial K_SEE spreads under each CE profile option, the
+    subject-level fits against the per-trial ones, and which model the data support."""
+    spreads, sub = s["k_see_spread_by_profile"], s.get("subject_level")
+    L = ["A subject's tendon does not change with walking speed, so the K_SEE fitted to one subject at three speeds "
+         "should vary less than K_SEE across subjects. Per-trial fits under each CE profile option "
+         "(`fixed`: the seed's one synthetic curve; `informed`: two profile parameters fitted per trial within "
+         "Rubenson et al. 2012's active range 0.70–0.94 L0):", "",
+         "| CE profile | within-subject SD (N/mm) | between-subject SD by speed (N/mm) | within < between at every speed | "
+         "subjects whose K_SEE rises with speed |", "|---|---:|---|---|---:|"]
+    verdict = {}
+    for option in CE_PROFILE_OPTIONS:
+        sp = spreads[option]
+        between = sp["between_subject_sd_by_speed"]
+        ok = sp["within_subject_sd"] is not None and all(v is not None and sp["within_subject_sd"] < v for v in between.values())
+        verdict[option] = ok
+        between_text = ", ".join(f"{k} m/s: {_fmt(v, '.0f')}" for k, v in between.items())
+        L.append(f"| {option} | {_fmt(sp['within_subject_sd'], '.0f')} | {between_text} | "
+                 f"{'yes' if ok else 'no'} | {sp['n_subjects_rising_with_speed']} of {sp['n_subjects']} |")
+    L += ["", f"![K_SEE per subject under both CE profile options](k_see_by_profile.{fig_ext})", ""]
+    if sub:
+        lo, hi = sub["k_see_range_table_s1_n_per_mm"]
+        L += ["**Subject-level fit**: one tendon per subject across its speeds (the informed profile's parameters free "
+              "per speed), same S11 RMSE per stride, summed. Mean RMSE (N·m) of the subject-level fit against the "
+              "per-trial fits with the same option:", "",
+              "| CE profile | speed (m/s) | subject-level | per-trial | ratio | profile parameters at a bound |",
+              "|---|---:|---:|---:|---:|---:|"]
+        for option in CE_PROFILE_OPTIONS:
+            for key, e in sub[option]["by_speed"].items():
+                L.append(f"| {option} | {key} | {_fmt(e['rmse_subject_level_nm'], '.2f')} | {_fmt(e['rmse_per_trial_nm'], '.2f')} "
+                         f"| {_fmt(e['ratio'], '.2f')} | {e['profile_parameters_at_a_bound'] if option == 'informed' else '-'} |")
+        L.append("")
+        for option in CE_PROFILE_OPTIONS:
+            e = sub[option]
+            ks = e["k_see_n_per_mm"]
+            outside = ", ".join(f"{k} {v:.0f}" for k, v in e["outside_table_s1_range"].items()) or "none"
+            L.append(f"- {option}: subject-level K_SEE {_fmt(ks['mean'], '.0f')} ± {_fmt(ks['sd'], '.0f')} N/mm "
+                     f"({_fmt(ks['min'], '.0f')}–{_fmt(ks['max'], '.0f')}); {e['n_in_table_s1_range']} of {sub['n_subjects']} "
+                     f"subjects inside Table S1's {lo:g}–{hi:g} N/mm (outside: {outside})")
+        L.append("")
+    shares = {o: [e[f"fascicle_share_{o}"]["mean"] for e in s["by_speed"].values()] for o in CE_PROFILE_OPTIONS}
+    L += [f"Fibre share of the MTU's stance length change (Lai et al. 2015 report about {FASCICLE_SHARE_LAI2015:.0%} in "
+          "walking): " + "; ".join(f"{o} " + ", ".join(_fmt(v, '.2f') for v in shares[o]) + " by speed" for o in CE_PROFILE_OPTIONS)
+          + ".", ""]
+    n_low = sum(e["informed_l_peak_at_lower_bound_count"] for e in s["by_speed"].values())
+    n_bound = sum(e["informed_profile_at_a_bound_count"] for e in s["by_speed"].values())
+    n_all = sum(e["n"] for e in s["by_speed"].values())
+    ratios_ok = bool(sub) and all(e["ratio"] is not None and e["ratio"] <= 1.25 for e in sub["informed"]["by_speed"].values())
+    if verdict["informed"] and not verdict["fixed"]:
+        L.append("**Reading.** With the fixed curve the per-trial tendon changes with speed more than it differs between "
+                 "people, which a tendon cannot do: the speed effect that the real fascicles carry is absorbed by K_SEE. "
+                 "With the informed profile the per-trial K_SEE spread within a subject falls below the spread between "
+                 "subjects at every speed" + (", and one tendon per subject fits all its speeds within 1.25× the per-trial "
+                 "RMSE" if ratios_ok else "") + ": the data support the informed model, in which the fibres, not the "
+                 "tendon, change with speed. Its fitted profiles are shorter under load than Rubenson 2012's 0.88 L0 "
+                 f"at peak activation ({n_low} of {n_all} per-trial fits at the 0.70 bound, {n_bound} with a parameter "
+                 "at a bound), and their fibre share is below Lai 2015's 35 %: they are a model's reading of net "
+                 "moments, not a measurement.")
+    else:
+        L.append("**Reading.** " + ("Neither option makes the tendon behave as a property of the subject: the "
+                 "within-subject spread is not below the between-subject spread at every speed."
+                 if not verdict["informed"] else "Both options pass the within/between check on these trials."))
+    L.append("")
+    return L
 
 
 def uncertainty_markdown(unc: dict) -> list[str]:
@@ -333,6 +560,38 @@ def write_figures(rows: Sequence[dict], summary: dict, out: Path, fmt: str = "pn
     return paths
 
 
+def k_see_by_profile_figure(rows: Sequence[dict], subjects: Sequence[dict], path: Path, fmt: str = "png") -> Path:
+    """k_see_by_profile.<fmt>: each subject's per-trial K_SEE against speed under both CE profile
+    options (one panel each), its subject-level K_SEE as a dashed line, Table S1's range shaded."""
+    import matplotlib.pyplot as plt
+
+    from .results_io import atomic_target
+
+    fig, axes = plt.subplots(1, 2, figsize=(9.6, 4.2), sharey=True)
+    colors = plt.cm.tab20(np.linspace(0, 1, 20))
+    names = sorted({r["subject"] for r in rows})
+    fits = {s["subject"]: s["fits"] for s in subjects}
+    for ax, option in zip(axes, CE_PROFILE_OPTIONS):
+        ax.axhspan(*K_SEE_RANGE_SAWICKI2016_N_PER_MM, color="0.92", lw=0, label="Table S1 range")
+        for i, subj in enumerate(names):
+            rs = sorted([r for r in rows if r["subject"] == subj], key=lambda r: r["speed_m_s"])
+            color = "0.45" if rs[0]["excluded_from_mean"] else colors[i % 20]
+            speeds = [r["speed_m_s"] for r in rs]
+            ax.plot(speeds, [r[f"k_see_{option}_n_per_mm"] for r in rs], marker="o", ms=4, color=color, label=subj)
+            if subj in fits:
+                ax.hlines(fits[subj][option]["k_see_n_per_mm"], min(speeds) - 0.05, max(speeds) + 0.05, colors=[color],
+                          linestyles="--", lw=1)
+        ax.set_title(f"CE profile: {option} (dashed: one tendon per subject)", fontsize=9)
+        ax.set_xlabel("walking speed (m/s)")
+    axes[0].set_ylabel("fitted K_SEE (N/mm)")
+    axes[1].legend(fontsize=6, ncol=2)
+    fig.suptitle("K_SEE per subject, per-trial fits and subject-level fits (SYNTHETIC CE profiles)", fontsize=10)
+    fig.tight_layout()
+    _savefig(fig, path, fmt, atomic_target)
+    plt.close(fig)
+    return path
+
+
 def _savefig(fig, path: Path, fmt: str, atomic_target) -> Path:
     with atomic_target(path) as tmp:
         fig.savefig(tmp, format=fmt, dpi=120)
@@ -355,7 +614,7 @@ def trial_uncertainty_inputs(trial: str, stiffness: Sequence[float], metabolic: 
 def study_command(trials: Sequence[TrialInfo], stiffness: Sequence[float], out: Path, *, jobs: int = 1,
                   scheduler: str | None = None, local_cluster: bool = False, metabolic: str = "minetti_alexander1997",
                   swing: str = "passive", uncertainty: int | None = None, quiet: bool = False, fmt: str = "png",
-                  task: Callable = run_trial, timeout_s: float | None = None) -> dict:
+                  task: Callable = run_trial, timeout_s: float | None = None, ce_profile: str = "informed") -> dict:
     """Run the study on the chosen engine and write population.csv, summary.json, run.json, study.md
     and the figures into ``out`` (already prepared). Returns the summary."""
     import time
@@ -365,15 +624,19 @@ def study_command(trials: Sequence[TrialInfo], stiffness: Sequence[float], out: 
     from .results_io import write_json, write_text
 
     settings = {"stiffness_Nm_per_rad": [float(x) for x in stiffness], "metabolic": metabolic, "swing_treatment": swing,
-                "ce_profile": "bundled SYNTHETIC soleus profile, aligned to each trial's toe-off",
+                "ce_profile": ce_profile, "ce_profile_options": list(CE_PROFILE_OPTIONS),
                 "forward_check": False, "trials": [t.trial for t in trials]}
     t0 = time.perf_counter()
     with open_engine(jobs, scheduler, local_cluster) as engine:
         mode = "quiet" if quiet else "auto"
         with Progress(len(trials), "study: trials", mode) as bar:
             rows = run_study(trials, stiffness, executor=engine.executor, metabolic=metabolic, swing=swing,
-                             progress=bar.update, task=task, timeout_s=timeout_s)
+                             progress=bar.update, task=task, timeout_s=timeout_s, ce_profile=ce_profile)
+        with Progress(len({r["subject"] for r in rows}), "study: subjects", mode) as bar:
+            subjects = run_subjects(rows, stiffness, executor=engine.executor, metabolic=metabolic, swing=swing,
+                                    progress=bar.update, timeout_s=timeout_s, ce_profile=ce_profile)
         summary = summarize(rows, settings)
+        summary["subject_level"] = subject_level_summary(subjects, ce_profile)
         if uncertainty:
             from .uncertainty import run_uncertainty
 
@@ -390,8 +653,10 @@ def study_command(trials: Sequence[TrialInfo], stiffness: Sequence[float], out: 
     run = {"engine": engine.description, "workers": engine.workers, "elapsed_s": elapsed, "trials": len(trials),
            "stiffness_points": len(stiffness), "uncertainty_evaluations_per_trial": uncertainty or 0}
     write_text(out / "population.csv", population_csv_text(rows))
+    write_text(out / "subjects.csv", subjects_csv_text(subjects))
     write_json(out / "summary.json", summary)
     write_json(out / "run.json", run)
     write_figures(rows, summary, out, fmt)
+    k_see_by_profile_figure(rows, subjects, out / f"k_see_by_profile.{fmt}", fmt)
     write_text(out / "study.md", study_markdown(rows, summary, run, fmt))
-    return {"summary": summary, "rows": rows, "run": run}
+    return {"summary": summary, "rows": rows, "subjects": subjects, "run": run}

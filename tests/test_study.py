@@ -57,7 +57,11 @@ def test_run_trial_is_the_fit_and_sweep_of_that_trial():
     row = run_trial("T017", K_SMALL)
     stride = load_moore2015_trial("T017")
     fit = fit_morphology(fit_problem(load_model(), stride, align_profile_to_stride(synthetic_soleus_strain(), stride)))
-    assert row["k_see_n_per_mm"] == fit.params.k_see / 1e3 and row["l_mtu0_m"] == fit.params.l_mtu0
+    assert row["k_see_fixed_n_per_mm"] == fit.params.k_see / 1e3 and row["rmse_fixed_nm"] == fit.rmse_nm
+    # the study's default option is the informed profile: its tendon is population.csv's
+    assert row["ce_profile"] == "informed" and row["k_see_n_per_mm"] == row["k_see_informed_n_per_mm"]
+    assert row["rmse_nm"] == row["rmse_informed_nm"] < row["rmse_fixed_nm"]
+    assert 0.70 <= row["l_peak"] <= 0.92 and 0.70 <= row["l_stance"] <= 0.93
     curve = row["metabolic_change_pct"]
     assert curve[0] == 0.0 and len(curve) == 3
     assert row["k_opt_Nm_per_rad"] == K_SMALL[int(np.argmin(curve))]
@@ -105,14 +109,40 @@ def test_study_writes_population_summary_and_report(pool_study):
     assert e["metabolic_change_pct_by_stiffness"]["stiffness_Nm_per_rad"] == list(K_SMALL)
     assert s["k_see_spread"]["n_subjects"] == 1
     md = (out / "study.md").read_text()
-    assert "SYNTHETIC" in md and "T025" in md and "within-subject SD" in md
+    assert "SYNTHETIC" in md and "T025" in md and "within-subject SD" in md and "Subject-level fit" in md
     assert (out / "metabolic_by_speed.png").stat().st_size > 1000 and (out / "k_see_by_subject.png").exists()
+    assert (out / "k_see_by_profile.png").stat().st_size > 1000
+    assert set(s["k_see_spread_by_profile"]) == {"fixed", "informed"}
+
+
+def test_subject_level_fit_is_one_tendon_per_subject_and_its_sweet_spot(pool_study):
+    out, res = pool_study
+    lines = (out / "subjects.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    for col in ("subject", "l_mtu0_m", "k_see_n_per_mm", "rmse_nm_0.8", "rmse_nm_1.2", "rmse_nm_1.6"):
+        assert col in header
+    rows = {ln.split(",")[0]: dict(zip(header, ln.split(","))) for ln in lines[1:]}
+    assert set(rows) == {"S01", "S03"}
+    s01 = next(s for s in res["subjects"] if s["subject"] == "S01")
+    assert s01["trials"] == ["T016", "T017"] and rows["S01"]["rmse_nm_1.6"] == ""  # no T018 in this study
+    fit = s01["fits"]["informed"]
+    assert float(rows["S01"]["k_see_n_per_mm"]) == fit["k_see_n_per_mm"]
+    # the subject's one tendon fits its strides no better than each trial's own tendon did
+    for stride, per_trial in zip(fit["strides"], s01["per_trial_rmse_nm"]["informed"]):
+        assert stride["rmse_nm"] >= per_trial - 1e-6
+    # each trial's sweet spot with the subject's tendon is in population.csv
+    by_trial = {r["trial"]: r for r in res["rows"]}
+    assert by_trial["T016"]["k_opt_Nm_per_rad_subject_tendon"] == s01["sweet_spot"][0]["k_opt_Nm_per_rad_subject_tendon"]
+    sub = json.loads((out / "summary.json").read_text())["subject_level"]
+    assert sub["n_subjects"] == 1 and sub["excluded_subjects"] == ["S03"]
+    assert sub["informed"]["by_speed"]["0.8"]["ratio"] == pytest.approx(
+        fit["strides"][0]["rmse_nm"] / s01["per_trial_rmse_nm"]["informed"][0])
 
 
 def test_study_serial_equals_pool(pool_study, tmp_path):
     out, _ = pool_study
     study_command(select_trials("T016,T017,T025"), K_SMALL, tmp_path, jobs=1, quiet=True)
-    for name in ("population.csv", "summary.json"):
+    for name in ("population.csv", "subjects.csv", "summary.json"):
         assert (tmp_path / name).read_bytes() == (out / name).read_bytes()
 
 
@@ -127,7 +157,7 @@ def test_local_cluster_gives_byte_identical_results(pool_study, tmp_path, distri
     res = study_command(select_trials("T016,T017,T025"), K_SMALL, tmp_path, jobs=2, local_cluster=True, quiet=True,
                         timeout_s=300)
     assert "LocalCluster" in res["run"]["engine"]
-    for name in ("population.csv", "summary.json"):
+    for name in ("population.csv", "subjects.csv", "summary.json"):
         assert (tmp_path / name).read_bytes() == (out / name).read_bytes()
 
 
@@ -143,7 +173,7 @@ def test_a_worker_killed_mid_study_is_replaced_and_results_are_identical(pool_st
     import os
 
     assert killed_pid != os.getpid()
-    for name in ("population.csv", "summary.json"):
+    for name in ("population.csv", "subjects.csv", "summary.json"):
         assert (tmp_path / "out" / name).read_bytes() == (out / name).read_bytes()
 
 
@@ -156,8 +186,10 @@ def test_an_existing_clusters_scheduler_address_is_used(pool_study, tmp_path, di
         res = study_command(select_trials("T016"), K_SMALL, tmp_path, scheduler=cluster.scheduler_address,
                             quiet=True, timeout_s=300)
     assert "cluster at tcp://" in res["run"]["engine"]
-    first = (out / "population.csv").read_text().splitlines()[:2]
-    assert (tmp_path / "population.csv").read_text().splitlines() == first
+    def t016(path):  # its per-trial columns (the subject-tendon ones depend on the subject's other trials)
+        header, row = path.read_text().splitlines()[:2]
+        return {k: v for k, v in zip(header.split(","), row.split(",")) if not k.endswith("_subject_tendon")}
+    assert t016(tmp_path / "population.csv") == t016(out / "population.csv")
 
 
 def test_progress_lines_when_not_a_terminal_and_silence_when_quiet():
@@ -194,7 +226,11 @@ def test_csv_numbers_round_trip():
                duration_s=1 / 3, toe_off_percent=65.0, l_mtu0_m=0.1, l_ce0_m=0.2, l_see0_m=0.3,
                k_see_n_per_mm=math.pi, rmse_nm=1.0, rmse_whole_stride_nm=1.0, fit_converged=1, k_opt_Nm_per_rad=0.0,
                k_opt_interior=0, metabolic_change_at_opt_pct=0.0, metabolic_total_at_k0_J=1.0,
-               stiffness_Nm_per_rad=[0.0], metabolic_change_pct=[0.0])
+               stiffness_Nm_per_rad=[0.0], metabolic_change_pct=[0.0], ce_profile="informed")
+    from mjmtu.study import POPULATION_COLUMNS
+
+    for name in POPULATION_COLUMNS:
+        row.setdefault(name, 1.0)
     text = population_csv_text([row])
     assert float(text.splitlines()[1].split(",")[11]) == math.pi
 

@@ -1,0 +1,70 @@
+"""The tendon fit across strides (mjmtu.tendon_fit): the per-trial fixed case is the seed's fit, a
+known tendon is recovered from moments it made, and bad input is refused by name."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from mjmtu.ce_profiles import INFORMED_BOUNDS, InformedProfileParameters
+from mjmtu.errors import InputError
+from mjmtu.fit import evaluate, fit_morphology
+from mjmtu.model import load_model
+from mjmtu.population import load_moore2015_trial
+from mjmtu.tendon_fit import fit_tendon, profile_stride
+
+
+@pytest.fixture(scope="module")
+def strides():
+    m = load_model()
+    return [profile_stride(m, load_moore2015_trial(t), label=t) for t in ("T016", "T017")]
+
+
+def test_one_stride_with_the_fixed_curve_is_the_seeds_fit(strides):
+    seed = fit_morphology(strides[0].problem)
+    ours = fit_tendon(strides[:1], "fixed")
+    assert ours.params.k_see == pytest.approx(seed.params.k_see, rel=2e-6)
+    assert ours.params.l_mtu0 == pytest.approx(seed.params.l_mtu0, rel=2e-7)
+    assert ours.strides[0].rmse_nm == pytest.approx(seed.rmse_nm, rel=1e-7)
+    assert ours.strides[0].profile is None
+
+
+def test_the_informed_fit_stays_in_bounds_and_never_does_worse_than_the_fixed_curve(strides):
+    seed = fit_morphology(strides[1].problem)
+    fit = fit_tendon(strides[1:], "informed", starts=[(seed.params.l_mtu0, seed.params.k_see, None)])
+    p = fit.strides[0].profile
+    assert INFORMED_BOUNDS[0][0] <= p.l_stance <= INFORMED_BOUNDS[0][1]
+    assert INFORMED_BOUNDS[1][0] <= p.l_peak <= INFORMED_BOUNDS[1][1]
+    assert fit.strides[0].rmse_nm < seed.rmse_nm  # the family holds the fixed curve, which was the start
+    prob = strides[1].with_profile(p)
+    assert fit.objective == evaluate(prob, fit.params.l_mtu0, fit.params.k_see)
+
+
+def test_a_known_tendon_is_recovered_from_the_moments_it_makes(strides):
+    """SYNTHETIC data: each stride's net moment replaced by the moment of one known tendon with its
+    own known profile; the subject-level fit must find that tendon again."""
+    truth = strides[0].problem.parameters(0.372, 260e3)
+    profiles = [InformedProfileParameters(0.80, 0.76), InformedProfileParameters(0.86, 0.80)]
+    made = []
+    for s, p in zip(strides, profiles):
+        prob = s.with_profile(p)
+        made.append(replace(s, problem=replace(s.problem, moment_net_nm=prob.moment(truth.l_mtu0, truth.k_see))))
+    fit = fit_tendon(made, "informed", starts=[(0.366, 315.4e3, None)])
+    # measured: K to 1.1e-8, L_MTU0 to 1.2e-9, profiles to 1.3e-8, plain RMSE 1.1e-6 N·m
+    assert fit.params.k_see == pytest.approx(truth.k_see, rel=3e-8)
+    assert fit.params.l_mtu0 == pytest.approx(truth.l_mtu0, rel=3e-9)
+    for f, p in zip(fit.strides, profiles):
+        assert f.profile.l_stance == pytest.approx(p.l_stance, abs=3e-8)
+        assert f.profile.l_peak == pytest.approx(p.l_peak, abs=3e-8)
+    assert max(f.rmse_plain_nm for f in fit.strides) < 3e-6
+
+
+def test_bad_input_is_refused_by_name(strides):
+    with pytest.raises(InputError, match="option"):
+        fit_tendon(strides, "measured")
+    with pytest.raises(InputError, match="ProfileStride"):
+        fit_tendon([], "fixed")
+    with pytest.raises(InputError, match="2 strides"):
+        fit_tendon(strides, "informed", starts=[(0.366, 315e3, [InformedProfileParameters(0.8, 0.8)])])
