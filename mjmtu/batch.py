@@ -11,17 +11,22 @@ gives bit-identical results whatever the executor, the number of workers or the 
 from __future__ import annotations
 
 import concurrent.futures as cf
+import copy
 import os
-from dataclasses import dataclass, field
+import pickle
+from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Iterable, Sequence
 
+import mujoco
 import numpy as np
 
 from .actuator import default_implementation
+from .actuator_params import read_parameters, write_parameters
 from .clutch import ClutchTiming
 from .data import StrainProfile, StrideData
 from .errors import InputError
-from .model import ShankFootModel, load_model, to_xml, with_overrides
+from .model import ExoSpring, ShankFootModel, load_model, to_xml
 from .mtu import MuscleTendonParameters
 from .stride import StrideResult, run_stride
 
@@ -44,39 +49,134 @@ class StrideTask:
     label: str = field(default="", compare=False)
 
 
-def _run_chunk(xml: str, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
+def _run_chunk(xml: str, stride: StrideData | bytes, tasks: Sequence[StrideTask], callbacks: str,
+               packed: bool = False, path: Path | None = None) -> list[StrideResult] | dict:
     """Run some tasks one after another in this process (a top-level function so workers can run it).
-    The batch's model is parsed once per process; each task gets a copy with its own parameters."""
+
+    The batch's model is parsed, and its stride unpickled, once per process (:func:`_worker_state`);
+    each task runs on the worker's scratch copy of the compiled model with the task's parameters
+    written in (:func:`_task_model`). ``packed``: return :func:`_pack` of the results (what goes back
+    through a pipe) instead of the StrideResult objects. ``path``: the batch model's source file (the
+    results name it, as run_stride's do)."""
     from . import limits
 
-    results = []
-    base = _parsed(xml)
-    with limits.unchecked():  # the caller checked the stride's size before it sent the tasks
-        results = _run_tasks(base, stride, tasks, callbacks)
-    return results
+    base, scratch, stride = _worker_state(xml, stride)
+    with limits.unchecked():  # the caller checked the stride's size and the tasks before it sent them
+        results = _run_tasks(replace(base, path=path), scratch, stride, tasks, callbacks)
+    return _pack(results) if packed else results
 
 
-def _run_tasks(base: ShankFootModel, stride: StrideData, tasks: Sequence[StrideTask], callbacks: str) -> list[StrideResult]:
+def _run_tasks(base: ShankFootModel, scratch: mujoco.MjModel, stride: StrideData, tasks: Sequence[StrideTask],
+               callbacks: str) -> list[StrideResult]:
     results = []
     for task in tasks:
-        m = with_overrides(base, exo_stiffness=task.exo_stiffness, muscle=task.muscle)
+        m = _task_model(base, scratch, task)
         results.append(run_stride(
             m, stride, mode=task.mode, strain=task.strain, activation=task.activation,
-            target_force_n=task.target_force_n, clutch=task.clutch, callbacks=callbacks,
+            target_force_n=task.target_force_n, clutch=task.clutch, callbacks=callbacks, _scratch_model=True,
         ))
     return results
 
 
-_parsed_models: dict[str, ShankFootModel] = {}
+def _task_model(base: ShankFootModel, scratch: mujoco.MjModel, task: StrideTask) -> ShankFootModel:
+    """``with_overrides(base, exo_stiffness=task.exo_stiffness, muscle=task.muscle)`` without its cost
+    (a spec copy, a model copy and the muscle search: 1.5 ms, half a stride): the same numbers written
+    into ``scratch``, this process's private copy of ``base.model``, and the same records around it.
+
+    Every value run_stride reads or a clutch writes is reset from ``base`` first, so one task's
+    parameters never leak into the next. with_overrides writes exactly these values (the muscle's
+    dynprm row and the exo tendon's stiffness); tests compare the strides with with_overrides' bit for
+    bit. The parent checked the values (:func:`_check_task`)."""
+    src = base.model
+    scratch.actuator_dynprm[:] = src.actuator_dynprm
+    scratch.tendon_stiffness[:] = src.tendon_stiffness
+    scratch.tendon_lengthspring[:] = src.tendon_lengthspring
+    muscles, exo = base.muscles, base.exo
+    if task.muscle is not None:
+        pf = base.muscles[0]
+        write_parameters(scratch.actuator_dynprm[pf.actuator_id], task.muscle, pf.scheme)
+        params, _ = read_parameters(scratch.actuator_dynprm[pf.actuator_id], pf.name)
+        muscles = (replace(pf, params=params),) + base.muscles[1:]
+    if task.exo_stiffness is not None:
+        scratch.tendon_stiffness[base.exo_tendon_id] = float(task.exo_stiffness)
+        exo = ExoSpring(float(scratch.tendon_stiffness[base.exo_tendon_id]), exo.slack_angle_rad)
+    return replace(base, model=scratch, muscle=muscles[0].params, exo=exo, muscles=muscles)
 
 
-def _parsed(xml: str) -> ShankFootModel:
-    """The batch's base model, compiled once per worker process (tasks never modify it: overrides
-    and a clutch edit copies of it)."""
-    if xml not in _parsed_models:
-        _parsed_models.clear()  # one batch model at a time is enough
-        _parsed_models[xml] = load_model(xml=xml)
-    return _parsed_models[xml]
+def _check_task(m: ShankFootModel, task: object, i: int) -> None:
+    """The checks with_overrides makes of a task's parameters, made once in the parent (InputError
+    naming the task) so that the workers can trust them."""
+    from . import limits
+
+    where = f"run_batch: task {i}"
+    if not isinstance(task, StrideTask):
+        raise InputError(f"run_batch: every task must be a StrideTask, got {type(task).__name__}")
+    if task.exo_stiffness is not None:
+        limits.check_exo_stiffness(task.exo_stiffness, f"{where}: exo stiffness")
+    if task.muscle is not None:
+        if not isinstance(task.muscle, MuscleTendonParameters):
+            raise InputError(f"{where}: muscle must be a MuscleTendonParameters, got {type(task.muscle).__name__}")
+        limits.check_muscle(task.muscle, f"{where}: muscle")
+        if task.muscle.l_see0 >= m.longest_mtu_m:
+            raise InputError(f"{where}: L_SEE0 = {task.muscle.l_see0:.4f} m is not shorter than the longest MTU path "
+                             f"({m.longest_mtu_m:.4f} m over the ankle range): the tendon would never be taut")
+
+
+#: this worker's batch inputs: the key they were made from, the base model, its scratch copy, the stride
+_state: dict = {}
+
+
+def _worker_state(xml: str, stride: StrideData | bytes) -> tuple[ShankFootModel, mujoco.MjModel, StrideData]:
+    """The batch's base model (compiled once per process from its XML), a private scratch copy of its
+    compiled model for the tasks' parameters, and the stride (unpickled once per process when it comes
+    as the parent's pickle, so its cached playback is computed once, not once per chunk). Tasks never
+    modify the base: one batch at a time is kept."""
+    if _state.get("xml") != xml:
+        _state.clear()
+        base = load_model(xml=xml)
+        _state.update(xml=xml, base=base, scratch=copy.copy(base.model))
+    if isinstance(stride, bytes):
+        if _state.get("stride_bytes") != stride:
+            _state.update(stride_bytes=stride, stride=pickle.loads(stride))
+        stride = _state["stride"]
+    return _state["base"], _state["scratch"], stride
+
+
+#: the StrideResult fields a packed chunk carries per task, as rows of one float array (the others are
+#: the stride's own arrays, carried once a chunk, or small)
+_PACKED_ROWS = ("l_mtu_m", "moment_arm_m", "l_ce_m", "v_ce_m_s", "l_see_m", "force_n", "activation",
+                "moment_muscle_nm", "moment_exo_nm")
+_SHARED_ROWS = ("time_s", "percent_stride", "ankle_angle_rad", "moment_net_nm")
+
+
+def _pack(results: Sequence[StrideResult]) -> dict:
+    """A chunk's results for the trip back: the per-step series of every task in one float64 array
+    (pickled as one buffer, instead of 14 arrays and a dataclass per task), the stride's shared series
+    once, and each task's small fields. :func:`_unpack` rebuilds equal StrideResults."""
+    n = results[0].time_s.size if results else 0
+    values = np.empty((len(results), len(_PACKED_ROWS), n))
+    infeasible = np.empty((len(results), n), dtype=bool)
+    small = []
+    for j, r in enumerate(results):
+        for i, name in enumerate(_PACKED_ROWS):
+            values[j, i] = getattr(r, name)
+        infeasible[j] = r.activation_infeasible
+        small.append((r.mode, r.source, r.strain_source, r.meta, r.others))
+    shared = {name: getattr(results[0], name) for name in _SHARED_ROWS} if results else {}
+    return {"values": values, "infeasible": infeasible, "small": small, "shared": shared}
+
+
+def _unpack(packed: dict, cached: dict[str, np.ndarray]) -> list[StrideResult]:
+    """StrideResults from :func:`_pack`. The shared series are this process's cached arrays of the
+    stride (``cached``) when they are equal to the worker's, as a serial run shares them."""
+    shared = {name: cached[name] if np.array_equal(cached[name], arr) else arr
+              for name, arr in packed["shared"].items()}
+    out = []
+    for j, (mode, source, strain_source, meta, others) in enumerate(packed["small"]):
+        rows = dict(zip(_PACKED_ROWS, packed["values"][j]))
+        out.append(StrideResult(**shared, **rows, activation_infeasible=packed["infeasible"][j], mode=mode,
+                                source=source, strain_source=strain_source, meta=meta, others=others))
+    return out
 
 
 def _chunks(items: Sequence, n: int) -> list[Sequence]:
@@ -155,9 +255,8 @@ def run_batch(
     if isinstance(tasks, (str, bytes)) or not hasattr(tasks, "__iter__"):
         raise InputError(f"run_batch: tasks must be an iterable of StrideTask, got {type(tasks).__name__}")
     tasks = list(tasks)
-    bad = next((t for t in tasks if not isinstance(t, StrideTask)), None)
-    if bad is not None:
-        raise InputError(f"run_batch: every task must be a StrideTask, got {type(bad).__name__}")
+    for i, task in enumerate(tasks):
+        _check_task(m, task, i)
     if not (isinstance(chunks_per_worker, int) and chunks_per_worker >= 1):
         raise InputError(f"run_batch: chunks_per_worker must be a whole number >= 1, got {chunks_per_worker!r}")
     callbacks = callbacks or default_implementation()
@@ -166,17 +265,20 @@ def run_batch(
     if executor is not None and not isinstance(executor, (str, cf.Executor)):
         raise InputError(f"run_batch: executor must be 'default', None or a process-based Executor, got {type(executor).__name__}")
     check_process_executor(executor)
-    stride.playback(m.timestep)  # the step limit is checked here; the workers trust it
+    t, q, _, moment_net = stride.playback(m.timestep)  # the step limit is checked here; the workers trust it
     xml = to_xml(m)
     if executor is None or not tasks:
-        return _run_chunk(xml, stride, tasks, callbacks)
+        return _run_chunk(xml, stride, tasks, callbacks, False, m.path)
     own = executor == "default"
     pool = default_executor(len(tasks)) if own else executor
     try:
         workers = getattr(pool, "_max_workers", None) or os.cpu_count() or 1
         pieces = _chunks(tasks, workers * chunks_per_worker)
-        futures = [pool.submit(_run_chunk, xml, stride, piece, callbacks) for piece in pieces]
-        return [r for f in futures for r in f.result()]
+        blob = pickle.dumps(stride, protocol=pickle.HIGHEST_PROTOCOL)  # once, not once a chunk
+        futures = [pool.submit(_run_chunk, xml, blob, piece, callbacks, True, m.path) for piece in pieces]
+        cached = {"time_s": t, "percent_stride": stride.playback_percent(m.timestep), "ankle_angle_rad": q,
+                  "moment_net_nm": moment_net}
+        return [r for f in futures for r in _unpack(f.result(), cached)]
     finally:
         if own:
             pool.shutdown()

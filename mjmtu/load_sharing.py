@@ -37,6 +37,7 @@ from numpy.typing import ArrayLike
 
 from .energetics import time_derivative
 from .errors import InputError
+from .curves import fiber_force_length_passive_sawicki2016
 from .mtu import MuscleTendonParameters, activation_from_force, fiber_force, tendon_length
 
 #: The sharing rules by name (one so far; see the module docstring).
@@ -108,12 +109,19 @@ def passive_equilibrium_force(p: MuscleTendonParameters, l_mtu_m: ArrayLike, ite
     taut = out > 0.0  # elsewhere the fibre is slack at the length that leaves the tendon slack: F = 0
     if not taut.any():
         return out
-    l_mtu, zero = l_mtu[taut], zero[taut]
+    l_mtu = l_mtu[taut]
     hi = out[taut]
-    lo = zero.copy()
+    lo = np.zeros_like(hi)
     for _ in range(iterations):
         mid = 0.5 * (lo + hi)
-        h = mid - fiber_force(p, zero, l_mtu - tendon_length(p, mid), zero)
+        if np.all((mid == lo) | (mid == hi)):
+            # every bracket is two adjacent doubles: the remaining halvings cannot move hi (at mid = lo,
+            # h(lo) <= 0 as when lo was set; at mid = hi only lo may move), so stop: same result
+            break
+        # the fibre's force at a = 0 and v = 0 is F_max fL_pas exactly (fiber_force's active term is
+        # 0·fL_act·fV(0) = +0 for any finite or infinite length, NaN with a NaN one, as fL_pas is)
+        l_norm = (l_mtu - tendon_length(p, mid)) / p.l_ce0
+        h = mid - p.f_max * fiber_force_length_passive_sawicki2016(l_norm, p.passive_zero_below_l_ce0)
         up = h > 0.0
         hi = np.where(up, mid, hi)
         lo = np.where(up, lo, mid)

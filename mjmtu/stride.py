@@ -178,6 +178,7 @@ def run_stride(
     excitation: ArrayLike | Callable[[np.ndarray], np.ndarray] | None = None,
     activation_dynamics: ActivationTimeConstants | None = None,
     _loop: str | None = None,
+    _scratch_model: bool = False,
 ) -> StrideResult:
     """Play one stride through ``m`` headless and return the muscle-level time series.
 
@@ -194,6 +195,8 @@ def run_stride(
     ``excitation`` (mode "activation", instead of ``activation``): u(t) in [0, 1], turned into a(t) by
     first-order activation dynamics with ``activation_dynamics`` time constants (default Winters 1995's)
     from a(0) = u(0).
+    ``_scratch_model`` (private, for mjmtu.batch's workers): ``m.model`` is the caller's scratch copy,
+    so the clutch is written into it instead of into a copy of it (the caller resets it).
     """
     check_run_stride(m, stride, strain, l_ce_initial, callbacks, clutch)
     driving = _DRIVING_MODES.get(mode) if isinstance(mode, str) else None
@@ -210,10 +213,11 @@ def run_stride(
 
     l_ce_prescribed = a_in = f_target = None
     if mode is DrivingMode.STRAIN:
-        l_ce_prescribed = p.l_ce0 * strain.at(percent)
+        l_norm_prescribed, l_norm_rate = _strain_samples(stride, strain, dt, percent)
+        l_ce_prescribed = p.l_ce0 * l_norm_prescribed
         if swing_treatment not in SWING_TREATMENTS:
             raise InputError(f"swing_treatment must be one of {', '.join(SWING_TREATMENTS)}, got {swing_treatment!r}")
-        swing = _passive_swing(stride, percent) if swing_treatment == "passive" else None
+        swing = _derived(stride, ("swing", dt), lambda: _passive_swing(stride, percent)) if swing_treatment == "passive" else None
     elif mode is DrivingMode.ACTIVATION:
         if (activation is None) == (excitation is None):
             raise ValueError("mode 'activation' needs activation= or excitation= (array over the time base or callable of t)")
@@ -231,12 +235,13 @@ def run_stride(
     k_exo = m.exo.stiffness_nm_per_rad
     exo_stiffness = None
     if clutch == "auto":
-        clutch = clutch_from_stride(stride) if k_exo > 0 else None
+        clutch = _derived(stride, ("clutch",), lambda: clutch_from_stride(stride)) if k_exo > 0 else None
     if clutch is not None:
-        model = copy.copy(model)
+        if not _scratch_model:
+            model = copy.copy(model)  # the clutch edits the compiled model: the caller's stays as it is
         model.tendon_lengthspring[m.exo_tendon_id, 1] = clutch.slack_angle_rad
         model.tendon_lengthspring[m.exo_tendon_id, 0] = min(model.tendon_lengthspring[m.exo_tendon_id, 0], clutch.slack_angle_rad)
-        exo_stiffness = np.where(clutch.engaged(percent), k_exo, 0.0)
+        exo_stiffness = np.where(_engaged(stride, clutch, dt, percent), k_exo, 0.0)
 
     n = t.size
     aid, adr, ten, qa, da = m.actuator_id, m.act_adr, m.mtu_tendon_id, m.qpos_adr, m.dof_adr
@@ -299,7 +304,7 @@ def run_stride(
     if nonfinite_step >= 0:
         raise _nonfinite_error(t, out, nonfinite_step)
     if mode is DrivingMode.STRAIN:
-        v_ce = -p.l_ce0 * strain.rate_at(percent) * 100.0 / stride.duration_s
+        v_ce = -p.l_ce0 * l_norm_rate * 100.0 / stride.duration_s
         if swing is not None:
             _hold_passive_in_swing(p, out, swing)
             v_ce[swing] = -np.gradient(out["l_ce"], t)[swing]
@@ -353,6 +358,43 @@ def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray) -> 
     out["l_see"][idx] = out["l_mtu"][idx] - out["l_ce"][idx]
     out["force"][idx] = tendon_force(p, out["l_see"][idx])
     out["moment_muscle"][idx] = out["force"][idx] * out["arm"][idx]
+
+
+def _derived(stride: StrideData, key: tuple, make: Callable[[], object]):
+    """A value derived from the stride alone (its clutch timing, its swing mask, ...), made once and
+    kept beside the stride's cached playback (strides are treated as immutable, as that cache
+    already does), so that the strides of a sweep or batch do not recompute it. Arrays come back
+    read-only."""
+    cache = stride._playback_cache
+    if key not in cache:
+        value = make()
+        if isinstance(value, np.ndarray):
+            value.setflags(write=False)
+        cache[key] = value
+    return cache[key]
+
+
+def _strain_samples(stride: StrideData, strain: StrainProfile, dt: float, percent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The CE profile l~ and its rate dl~/d% at the playback's % stride (two spline evaluations),
+    kept for the last profile played on this stride (by identity: profiles are immutable)."""
+    kept = stride._playback_cache.get(("strain", dt))
+    if kept is None or kept[0] is not strain:
+        at, rate = strain.at(percent), strain.rate_at(percent)
+        at.setflags(write=False)
+        rate.setflags(write=False)
+        kept = stride._playback_cache[("strain", dt)] = (strain, at, rate)
+    return kept[1], kept[2]
+
+
+def _engaged(stride: StrideData, clutch: ClutchTiming, dt: float, percent: np.ndarray) -> np.ndarray:
+    """Where the clutch is engaged over the playback, kept for the last clutch timing used on this
+    stride (by equality: timings are frozen records)."""
+    kept = stride._playback_cache.get(("engaged", dt))
+    if kept is None or kept[0] != clutch:
+        mask = clutch.engaged(percent)
+        mask.setflags(write=False)
+        kept = stride._playback_cache[("engaged", dt)] = (clutch, mask)
+    return kept[1]
 
 
 def _passive_swing(stride: StrideData, percent: np.ndarray) -> np.ndarray | None:

@@ -66,3 +66,68 @@ def test_chunks_cover_every_task_in_order():
         pieces = _chunks(items, n)
         assert [x for p in pieces for x in p] == items
         assert all(len(p) > 0 for p in pieces)
+
+
+def _plain_strides(model, stride, tasks):
+    """What a batch must equal: each task as with_overrides + run_stride, one by one."""
+    from mjmtu.model import with_overrides
+    from mjmtu.stride import run_stride
+
+    return [run_stride(with_overrides(model, exo_stiffness=t.exo_stiffness, muscle=t.muscle), stride, mode=t.mode,
+                       strain=t.strain, activation=t.activation, target_force_n=t.target_force_n, clutch=t.clutch)
+            for t in tasks]
+
+
+@pytest.fixture(scope="module")
+def mixed_tasks(stride):
+    n = stride.playback(0.001)[0].size
+    return [
+        StrideTask(exo_stiffness=120.0),
+        StrideTask(muscle=MuscleTendonParameters.from_morphology(0.372, 300e3)),  # a taut swing: the passive pass
+        StrideTask(exo_stiffness=60.0, muscle=MuscleTendonParameters.from_morphology(0.36, 340e3),
+                   mode="activation", activation=np.full(n, 0.3)),
+        StrideTask(exo_stiffness=200.0, clutch=None),
+        StrideTask(mode="track", target_force_n=np.full(n, 400.0)),
+        StrideTask(exo_stiffness=90.0),  # after the clutch-less and the track task on the same scratch model
+    ]
+
+
+@pytest.mark.parametrize("executor", [None, "pool"])
+def test_batch_equals_with_overrides_and_run_stride_bit_for_bit(model, stride, mixed_tasks, executor):
+    # the workers reuse one scratch model per process for every task's parameters and send the results
+    # packed: neither may change a bit, nor let one task's parameters or clutch leak into the next
+    plain = _plain_strides(model, stride, mixed_tasks)
+    if executor is None:
+        batch = run_batch(model, stride, mixed_tasks, executor=None)
+    else:
+        with cf.ProcessPoolExecutor(max_workers=2) as ex:
+            batch = run_batch(model, stride, mixed_tasks, executor=ex, chunks_per_worker=1)
+    for a, b in zip(plain, batch):
+        names, values = a.table()
+        assert names == b.table()[0] and np.array_equal(values, b.table()[1])
+        assert a.meta == b.meta and a.mode == b.mode and a.source == b.source
+        assert np.array_equal(a.activation_infeasible, b.activation_infeasible)
+        assert b.time_s is a.time_s  # the stride's cached arrays, shared as a serial run shares them
+    assert model.model.tendon_stiffness[model.exo_tendon_id] == 0.0  # the caller's model is untouched
+
+
+def test_task_parameters_are_checked_in_the_parent(model, stride):
+    bad = [StrideTask(exo_stiffness=-1.0), StrideTask(muscle=MuscleTendonParameters.from_morphology(0.9, 300e3)),
+           StrideTask(muscle="soleus")]
+    for task in bad:
+        with pytest.raises(InputError, match="task 1"):
+            run_batch(model, stride, [StrideTask(), task], executor=None)
+
+
+def test_packed_results_round_trip(model, stride, mixed_tasks):
+    from mjmtu.batch import _pack, _unpack
+
+    plain = _plain_strides(model, stride, mixed_tasks[:3])
+    t, q, _, moment = stride.playback(model.timestep)
+    cached = {"time_s": t, "percent_stride": stride.playback_percent(model.timestep), "ankle_angle_rad": q,
+              "moment_net_nm": moment}
+    back = _unpack(_pack(plain), cached)
+    for a, b in zip(plain, back):
+        assert np.array_equal(a.table()[1], b.table()[1]) and a.info() == b.info()
+    other = dict(cached, moment_net_nm=moment + 1.0)  # a worker's shared arrays that differ are kept
+    assert not np.array_equal(_unpack(_pack(plain), other)[0].moment_net_nm, other["moment_net_nm"])

@@ -179,3 +179,35 @@ def test_geometry_of_the_tibialis_anterior(model, stride):
     at0 = muscle_geometry(model, [0.0])["tibialis_anterior"][0][0]
     ta = model.muscle_named("tibialis_anterior").params
     assert at0 == pytest.approx(ta.l_ce0 + ta.l_see0, abs=1e-4)  # optimal fibres, slack tendon at q = 0
+
+
+def _passive_equilibrium_all_halvings(p, l_mtu, iterations=80):
+    """passive_equilibrium_force as first written: all 80 halvings, the fibre force by fiber_force."""
+    l_mtu = np.asarray(l_mtu, dtype=float)
+    zero = np.zeros_like(l_mtu)
+    out = mtu.fiber_force(p, zero, l_mtu - p.l_see0, zero)
+    taut = out > 0.0
+    l_mtu, zero, hi = l_mtu[taut], zero[taut], out[taut]
+    lo = zero.copy()
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        up = mid - mtu.fiber_force(p, zero, l_mtu - mtu.tendon_length(p, mid), zero) > 0.0
+        hi, lo = np.where(up, mid, hi), np.where(up, lo, mid)
+    out[taut] = hi
+    return out
+
+
+@pytest.mark.parametrize("reading", ["as_printed", "zero_below_l_ce0"])
+def test_passive_equilibrium_stops_early_with_the_same_bits(reading):
+    # it stops once every bracket is two adjacent doubles: the answer must be the 80-halving one exactly
+    rng = np.random.default_rng(3)
+    for l_mtu0, k_see in ((0.366, 315.4e3), (0.35, 150e3), (0.38, 600e3)):
+        p = mtu.MuscleTendonParameters.from_morphology(l_mtu0, k_see, fl_passive_reading=reading)
+        lengths = p.l_see0 + p.l_ce0 * rng.uniform(0.5, 1.6, 500)
+        fast = passive_equilibrium_force(p, lengths)
+        assert np.array_equal(fast, _passive_equilibrium_all_halvings(p, lengths))
+        assert (fast > 0).sum() > 100
+        odd = np.array([np.nan, np.inf, p.l_see0 + p.l_ce0, p.l_see0])  # NaN and inf never stop early
+        with np.errstate(invalid="ignore"):
+            assert np.array_equal(passive_equilibrium_force(p, odd), _passive_equilibrium_all_halvings(p, odd),
+                                  equal_nan=True)
