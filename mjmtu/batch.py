@@ -14,9 +14,11 @@ import concurrent.futures as cf
 import copy
 import os
 import pickle
+import threading
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Iterable, Sequence
+from typing import Callable, Iterable, Sequence
 
 import mujoco
 import numpy as np
@@ -216,15 +218,110 @@ def _worker_init(parent: int, limits_state: dict, interval_s: float = 0.5) -> No
     threading.Thread(target=_watch_parent, args=(parent, interval_s), daemon=True, name="mjmtu-parent-watchdog").start()
 
 
-def process_pool(workers: int) -> cf.ProcessPoolExecutor:
-    """A process pool of ``workers`` processes that exit when this process dies."""
+def _plain_process_pool(workers: int) -> cf.ProcessPoolExecutor:
     from . import limits
 
     return cf.ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
                                   initargs=(os.getpid(), limits.snapshot()))
 
 
-def default_executor(n_tasks: int | None = None) -> cf.ProcessPoolExecutor:
+def process_pool(workers: int) -> "RetryingProcessPool":
+    """A process pool of ``workers`` processes that exit when this process dies, and whose tasks
+    survive one broken pool (:class:`RetryingProcessPool`)."""
+    return RetryingProcessPool(workers, _plain_process_pool)
+
+
+class _RetriedFuture(cf.Future):
+    """The future a :class:`RetryingProcessPool` hands out: it follows the task's current attempt."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.attempt: cf.Future | None = None
+
+    def cancel(self) -> bool:
+        attempt = self.attempt
+        if attempt is not None and not attempt.cancel():
+            return False  # running or done: as a plain pool's future
+        return super().cancel()
+
+
+class RetryingProcessPool(cf.Executor):
+    """A ProcessPoolExecutor whose tasks survive a worker that dies (killed, out of memory): a plain
+    pool then breaks and fails every task it holds with BrokenProcessPool; this one starts a fresh
+    pool once and resubmits each of those tasks on it, once. Tasks must be deterministic functions of
+    their arguments (mjmtu's are), so the results are the same. A second broken pool, or a task that
+    breaks its retry too, fails as a plain pool would: the work stays bounded (at most two pools of
+    ``workers`` processes, one after the other).
+    """
+
+    def __init__(self, workers: int, make_pool: Callable[[int], cf.ProcessPoolExecutor],
+                 max_fresh_pools: int = 1) -> None:
+        self._max_workers = workers
+        self._make_pool = make_pool
+        self._pool = make_pool(workers)
+        self._broken: list[cf.ProcessPoolExecutor] = []
+        self._fresh_left = max_fresh_pools
+        self._lock = threading.Lock()
+
+    @property
+    def _processes(self) -> dict:
+        """The current pool's worker processes (pid -> process), as ProcessPoolExecutor's."""
+        return self._pool._processes
+
+    def submit(self, fn, /, *args, **kwargs) -> cf.Future:
+        outer = _RetriedFuture()
+        self._attempt(outer, fn, args, kwargs, retries=1)
+        return outer
+
+    def _attempt(self, outer: _RetriedFuture, fn, args, kwargs, retries: int) -> None:
+        pool = self._pool
+        try:
+            attempt = pool.submit(fn, *args, **kwargs)
+        except BrokenProcessPool as exc:  # broken before this task got in: it counts as its attempt
+            self._retry_or_fail(outer, pool, exc, fn, args, kwargs, retries)
+            return
+        outer.attempt = attempt
+        attempt.add_done_callback(lambda f: self._settle(outer, f, pool, fn, args, kwargs, retries))
+
+    def _settle(self, outer: _RetriedFuture, attempt: cf.Future, pool, fn, args, kwargs, retries: int) -> None:
+        if attempt.cancelled():
+            cf.Future.cancel(outer)
+            return
+        exc = attempt.exception()
+        if isinstance(exc, BrokenProcessPool):
+            self._retry_or_fail(outer, pool, exc, fn, args, kwargs, retries)
+        elif exc is not None:
+            outer.set_exception(exc)
+        else:
+            outer.set_result(attempt.result())
+
+    def _retry_or_fail(self, outer: _RetriedFuture, pool, exc: BaseException, fn, args, kwargs, retries: int) -> None:
+        if retries > 0 and not outer.cancelled() and self._replace(pool):
+            self._attempt(outer, fn, args, kwargs, retries - 1)
+        elif not outer.done():
+            outer.set_exception(exc)
+
+    def _replace(self, broken: cf.ProcessPoolExecutor) -> bool:
+        """Make sure the current pool is not ``broken``: start the fresh one (once). False when no
+        fresh pool may be started."""
+        with self._lock:
+            if self._pool is not broken:
+                return True  # another task of the broken pool already started the fresh one
+            if self._fresh_left <= 0:
+                return False
+            self._fresh_left -= 1
+            self._broken.append(broken)
+            self._pool = self._make_pool(self._max_workers)
+            return True
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        with self._lock:
+            pools, self._broken = [self._pool, *self._broken], []
+        for pool in pools:
+            pool.shutdown(wait=wait, cancel_futures=cancel_futures)
+
+
+def default_executor(n_tasks: int | None = None) -> "RetryingProcessPool":
     """A process pool on the local cores (no more workers than ``n_tasks``)."""
     from . import limits
 
