@@ -22,6 +22,17 @@ from .errors import InputError
 LOCAL_CLUSTER_MEMORY_LIMIT = "2GiB"
 CONNECT_TIMEOUT_S = 20
 MAX_JOBS = 64
+#: dask settings of a LocalCluster started by mjmtu (its workers run the study's tasks as fast as a
+#: process pool's; the results do not depend on them):
+#: - no MALLOC_TRIM_THRESHOLD_ in the workers' environment: dask sets 64 KiB by default, which turns
+#:   off glibc's adaptive mmap threshold, so every array over 128 KiB is a fresh mmap with page faults
+#:   (12x slower allocation in the workers, about a third of a study's time there);
+#: - no statistical profiler in the workers (a thread sampling the task's stack every 10 ms; there is
+#:   no dashboard to show it).
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    "distributed.worker.profile.enabled": False,
+}
 
 
 @dataclass
@@ -83,10 +94,13 @@ def open_engine(jobs: int = 1, scheduler: str | None = None, local_cluster: bool
         distributed = _dask()
         import logging
 
-        cluster = distributed.LocalCluster(
-            n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=LOCAL_CLUSTER_MEMORY_LIMIT,
-            dashboard_address=None, silence_logs=logging.ERROR, scheduler_port=0,
-        )
+        import dask
+
+        with dask.config.set(LOCAL_CLUSTER_CONFIG):
+            cluster = distributed.LocalCluster(
+                n_workers=jobs, threads_per_worker=1, processes=True, memory_limit=LOCAL_CLUSTER_MEMORY_LIMIT,
+                dashboard_address=None, silence_logs=logging.ERROR, scheduler_port=0,
+            )
         try:
             client = distributed.Client(cluster, timeout=CONNECT_TIMEOUT_S)
             try:

@@ -31,29 +31,38 @@ def _kind(value: object) -> str:
     return f"{type(value).__name__} {value!r}"[:80]
 
 
+_CLASSES: dict[str, type] = {}
+
+
+def _class(module: str, name: str) -> type:
+    """An mjmtu class from another module, imported on first use and kept: those modules import this
+    one, so not at the top; and an import statement in a check costs 5 µs a call, per stride."""
+    key = f"{module}.{name}"
+    cls = _CLASSES.get(key)
+    if cls is None:
+        import importlib
+
+        cls = _CLASSES[key] = getattr(importlib.import_module(f"mjmtu.{module}"), name)
+    return cls
+
+
 def check_model(m: object, what: str) -> None:
     """``m`` must be a :class:`mjmtu.model.ShankFootModel` (from :func:`mjmtu.load_model`)."""
-    from .model import ShankFootModel
-
-    if not isinstance(m, ShankFootModel):
+    if not isinstance(m, _class("model", "ShankFootModel")):
         raise InputError(f"{what} must be a ShankFootModel (from mjmtu.load_model()), got {_kind(m)}")
 
 
 def check_stride(stride: object, what: str, optional: bool = False) -> None:
     """``stride`` must be a :class:`mjmtu.data.StrideData` (mjmtu.load_moore2015, load_stride_csv, ...)."""
-    from .data import StrideData
-
     if stride is None and optional:
         return
-    if not isinstance(stride, StrideData):
+    if not isinstance(stride, _class("data", "StrideData")):
         raise InputError(f"{what} must be a StrideData (from mjmtu.load_moore2015(), load_stride_csv() or "
                          f"stride_from_arrays()), got {_kind(stride)}")
 
 
 def check_strain(strain: object, what: str) -> None:
-    from .data import StrainProfile
-
-    if strain is not None and not isinstance(strain, StrainProfile):
+    if strain is not None and not isinstance(strain, _class("data", "StrainProfile")):
         raise InputError(f"{what} must be a StrainProfile (from mjmtu.synthetic_soleus_strain() or strain_from_arrays()), "
                          f"got {_kind(strain)}")
 
@@ -155,8 +164,6 @@ def check_finite_model(model, where: str) -> None:
 
 def check_run_stride(m, stride, strain, l_ce_initial, callbacks, clutch) -> None:
     """The arguments of :func:`mjmtu.stride.run_stride` that its body would otherwise trip over."""
-    from .clutch import ClutchTiming
-
     check_model(m, "run_stride: m")
     check_stride(stride, "run_stride: stride", optional=True)
     check_strain(strain, "run_stride: strain")
@@ -167,7 +174,7 @@ def check_run_stride(m, stride, strain, l_ce_initial, callbacks, clutch) -> None
                              f"got {l_ce_initial!r}")
     if callbacks is not None and not (isinstance(callbacks, str) and callbacks in ("python", "native")):
         raise InputError(f"run_stride: callbacks must be 'python', 'native' or None, got {callbacks!r}")
-    if not (clutch is None or isinstance(clutch, ClutchTiming) or (isinstance(clutch, str) and clutch == "auto")):
+    if not (clutch is None or isinstance(clutch, _class("clutch", "ClutchTiming")) or (isinstance(clutch, str) and clutch == "auto")):
         raise InputError(f"run_stride: clutch must be 'auto', a ClutchTiming or None, got {_kind(clutch)}")
 
 
@@ -177,8 +184,6 @@ def check_run_sweep(m, stride, stiffness, executor, metabolic, callbacks, clutch
     import concurrent.futures as cf
 
     from . import limits
-    from .clutch import ClutchTiming
-
     check_model(m, "run_sweep: m")
     check_stride(stride, "run_sweep: stride")
     k = np.atleast_1d(real_array(stiffness, "run_sweep: stiffness"))
@@ -199,6 +204,6 @@ def check_run_sweep(m, stride, stiffness, executor, metabolic, callbacks, clutch
         raise InputError(f"run_sweep: metabolic must be a metabolic model name (str), got {type(metabolic).__name__}")
     if callbacks is not None and not (isinstance(callbacks, str) and callbacks in ("python", "native")):
         raise InputError(f"run_sweep: callbacks must be 'python', 'native' or None, got {callbacks!r}")
-    if clutch is not None and not isinstance(clutch, ClutchTiming):
+    if clutch is not None and not isinstance(clutch, _class("clutch", "ClutchTiming")):
         raise InputError(f"run_sweep: clutch must be a ClutchTiming or None, got {type(clutch).__name__}")
     return k
