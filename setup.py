@@ -1,6 +1,7 @@
 """Build step of mjmtu: compiles the native callbacks and playback loop, and the MuJoCo actuator plugin.
 
-Two libraries, from one copy of the physics (mjmtu/native/curves.c and fiber_step.c are in both):
+Two libraries, from one copy of the physics (mjmtu/native/curves.c and fiber_step.c, compiled as one unit
+by core.c, are in both):
 - ``mjmtu/native/_mtu_callbacks``: callbacks.c + playback.c, loaded by mjmtu.native with ctypes;
 - ``mjmtu/native/_hill_mtu_plugin``: plugin.c, the actuator plugin ``mjmtu.hill_mtu``, loaded by
   MuJoCo (``mj_loadPluginLibrary``, done by ``import mjmtu``). It calls ``mjp_registerPlugin`` when
@@ -28,8 +29,10 @@ from setuptools import Extension, setup
 from setuptools.command.build_ext import build_ext
 
 _NATIVE = os.path.join("mjmtu", "native")
-#: the C core (twins of mjmtu/curves.py and mjmtu/mtu.py), compiled into both libraries
-CORE_SOURCES = [os.path.join(_NATIVE, f) for f in ("curves.c", "fiber_step.c")]
+#: the C core (twins of mjmtu/curves.py and mjmtu/mtu.py), compiled into both libraries as one unit
+#: (core.c includes curves.c and fiber_step.c, so the curves inline into the CE step)
+CORE_SOURCES = [os.path.join(_NATIVE, "core.c")]
+CORE_DEPENDS = [os.path.join(_NATIVE, f) for f in ("mtu_core.h", "curves.c", "fiber_step.c")]
 CALLBACK_SOURCES = CORE_SOURCES + [os.path.join(_NATIVE, f) for f in ("callbacks.c", "playback.c")]
 PLUGIN_SOURCES = CORE_SOURCES + [os.path.join(_NATIVE, "plugin.c")]
 PLUGIN_EXTENSION = "mjmtu.native._hill_mtu_plugin"
@@ -96,13 +99,13 @@ setup(
         Extension(
             "mjmtu.native._mtu_callbacks",
             sources=CALLBACK_SOURCES,
-            depends=[os.path.join(_NATIVE, "mtu_core.h")],
+            depends=CORE_DEPENDS,
             libraries=[] if os.name == "nt" else ["m"],
         ),
         Extension(
             PLUGIN_EXTENSION,
             sources=PLUGIN_SOURCES,
-            depends=[os.path.join(_NATIVE, "mtu_core.h")],
+            depends=CORE_DEPENDS,
             libraries=[] if os.name == "nt" else ["m"],
         ),
     ],

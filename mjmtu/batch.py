@@ -6,6 +6,10 @@ Any ``concurrent.futures.Executor`` that runs tasks in other processes works: th
 Thread pools are refused: MuJoCo's actuator callbacks are global to a process, so two strides cannot
 install them at once in one process. Each task is a deterministic simulation of its own, so a batch
 gives bit-identical results whatever the executor, the number of workers or the chunking.
+
+mjmtu's own pools (:func:`process_pool`: the default executor, the CLI's and the study's local pool)
+are :class:`RetryingProcessPool`: a worker that dies mid-run (killed, out of memory) costs a rerun of
+its pool's unfinished tasks on one fresh pool, not the run.
 """
 
 from __future__ import annotations
@@ -343,7 +347,9 @@ def run_batch(
     in this process; any process-based Executor is used as given (and not shut down). Tasks are sent in
     chunks (``chunks_per_worker`` per worker) so that inter-process traffic stays small against a
     millisecond stride, while several chunks a worker let a worker that another process slows down
-    take fewer of them.
+    take fewer of them. The tasks' parameters are checked here, once; each worker compiles the model
+    and unpickles the stride once and sends a chunk's results back packed in one array
+    (:func:`_pack`). The results equal ``run_stride(with_overrides(m, ...), ...)`` bit for bit.
     """
     from .validate import check_model, check_stride
 
@@ -363,14 +369,19 @@ def run_batch(
         raise InputError(f"run_batch: executor must be 'default', None or a process-based Executor, got {type(executor).__name__}")
     check_process_executor(executor)
     t, q, _, moment_net = stride.playback(m.timestep)  # the step limit is checked here; the workers trust it
-    xml = to_xml(m)
     if executor is None or not tasks:
-        return _run_chunk(xml, stride, tasks, callbacks, False, m.path)
+        from . import limits
+
+        with limits.unchecked():  # checked above
+            # on the caller's model and a scratch copy of its own (a serial batch in another thread
+            # never shares it)
+            return _run_tasks(m, copy.copy(m.model), stride, tasks, callbacks)
     own = executor == "default"
     pool = default_executor(len(tasks)) if own else executor
     try:
         workers = getattr(pool, "_max_workers", None) or os.cpu_count() or 1
         pieces = _chunks(tasks, workers * chunks_per_worker)
+        xml = to_xml(m)
         blob = pickle.dumps(stride, protocol=pickle.HIGHEST_PROTOCOL)  # once, not once a chunk
         futures = [pool.submit(_run_chunk, xml, blob, piece, callbacks, True, m.path) for piece in pieces]
         cached = {"time_s": t, "percent_stride": stride.playback_percent(m.timestep), "ankle_angle_rad": q,

@@ -438,6 +438,30 @@ def _tendon_force_scalar(p: MuscleTendonParameters, stretch: float) -> float:
     return p.f_max / _SEE_Q * _logaddexp(_LOG_SEE_DEPTH, _LOG1P_NEG_SEE_DEPTH + x)
 
 
+def _see_force_stiffness_scalar(p: MuscleTendonParameters, stretch: float) -> tuple[float, float]:
+    """The SEE tension (N) at a stretch > 0 (m), as :func:`_tendon_force_scalar` computes it, and its
+    stiffness k(F) = K (1 - 0.9 exp(-Q F/F_max)) (N/m, S7) from the exp that logaddexp takes: with
+    t = ln 0.9 - (ln 0.1 + x), 0.9 exp(-Q F/F_max) = 0.9/(0.9 + 0.1 e^x) = e^t/(1 + e^t), so
+    k = K/(1 + e^t) for t <= 0 and K e^-t/(1 + e^-t) for t > 0. One exp fewer per CE step than the S7
+    form, and equal to it to a few ulp (no cancellation in 1 - 0.9 e^-y at small forces). The C step
+    (see_force_stiffness in native/fiber_step.c) does the same operations."""
+    x = p.k_see * _SEE_Q * stretch / p.f_max
+    a, b = _LOG_SEE_DEPTH, _LOG1P_NEG_SEE_DEPTH + x
+    if a == b:  # logaddexp's first branch: e^t = 1
+        total, k = a + _LOG2, p.k_see * 0.5
+    else:
+        t = a - b
+        if t > 0.0:
+            e = math.exp(-t)
+            total, k = a + math.log1p(e), p.k_see * (e / (1.0 + e))
+        elif t <= 0.0:
+            e = math.exp(t)
+            total, k = b + math.log1p(e), p.k_see / (1.0 + e)
+        else:
+            total = k = t  # NaN, as _logaddexp
+    return p.f_max / _SEE_Q * total, k
+
+
 def _fv_inverse(f: float) -> float:
     """Scalar fiber_force_velocity_inverse_sawicki2016: v~ at which fV = f."""
     if f <= _FV_CON_ASYM:
@@ -489,8 +513,7 @@ def _backward_euler_newton_point(
     # SEE: tendon_force_length_sawicki2016 at the stretch L_SEE - L_SEE0, and its stiffness (S7)
     stretch = l_mtu_new - l_ce - p.l_see0
     if stretch > 0.0:
-        force = _tendon_force_scalar(p, stretch)
-        stiffness = p.k_see * (1.0 - _SEE_DEPTH * math.exp(-_SEE_Q * force / p.f_max))
+        force, stiffness = _see_force_stiffness_scalar(p, stretch)
     else:
         force = 0.0  # slack: no tension, no stiffness
         stiffness = 0.0

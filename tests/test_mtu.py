@@ -1,5 +1,6 @@
 """MTU relations: S1, activation from force, the backward-Euler fiber step, the isometric start."""
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -62,3 +63,18 @@ def test_isometric_fiber_length_balances_the_tendon():
     for a in (0.05, 0.5):
         l = mtu.isometric_fiber_length(P, l_mtu, a)
         assert float(mtu.tendon_force(P, l_mtu - l)) == pytest.approx(float(mtu.fiber_force(P, a, l, 0.0)), rel=1e-9)
+
+
+def test_see_stiffness_from_the_shared_exp_is_the_s7_stiffness():
+    # the CE step takes k(F) from the exp of the tension's logaddexp instead of S7's own exp: the same
+    # tension bit for bit, the same stiffness to a few ulp, at every stretch (both branches, and infinity)
+    from mjmtu.curves import tendon_stiffness_sawicki2016
+    from mjmtu.mtu import _see_force_stiffness_scalar, _tendon_force_scalar
+
+    p = mtu.MuscleTendonParameters.from_morphology(0.366, 315.4e3)
+    stretches = np.concatenate([np.geomspace(1e-12, 0.05, 400), [np.log(9.0) * p.f_max / (p.k_see * 20.0)]])
+    for s in stretches:
+        force, k = _see_force_stiffness_scalar(p, float(s))
+        assert force == _tendon_force_scalar(p, float(s))
+        assert k == pytest.approx(float(tendon_stiffness_sawicki2016(force, p.f_max, p.k_see)), rel=1e-14, abs=0)
+    assert _see_force_stiffness_scalar(p, math.inf) == (math.inf, p.k_see)

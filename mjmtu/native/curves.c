@@ -7,9 +7,6 @@
 
 /* ---- curves (mjmtu/curves.py) ---------------------------------------------------------------- */
 
-/* ln 2, as numpy's NPY_LOGE2 */
-#define MJMTU_LOGE2 0.693147180559945309417232121458176568
-
 /* numpy's logaddexp: log(exp(x) + exp(y)) without overflow, same branches */
 double logaddexp(double x, double y) {
   if (x == y) {

@@ -68,6 +68,39 @@ static double exact_fv_step(double demand, double capacity, double d_demand, dou
   return -r;
 }
 
+/* The SEE tension at a stretch > 0 (tendon_force_length: F_max/Q logaddexp(ln 0.9, ln 0.1 + x),
+ * x = K Q stretch/F_max, the same operations, the same double) and its stiffness k(F) =
+ * K (1 - 0.9 exp(-Q F/F_max)) (S7, mtu.tendon_stiffness) from the exp that logaddexp takes: with
+ * t = ln 0.9 - (ln 0.1 + x), 0.9 exp(-Q F/F_max) = 0.9/(0.9 + 0.1 e^x), which is e^t/(1 + e^t), so
+ * k = K/(1 + e^t) for t <= 0 and K e^-t/(1 + e^-t) for t > 0. One exp fewer per muscle and step than
+ * the S7 form; the two agree to a few ulp (this one has no cancellation in 1 - 0.9 e^-y at small
+ * forces). */
+static void see_force_stiffness(const mtu_params* p, double stretch, double* force, double* stiffness) {
+  double x = p->k_see * TENDON_TOE_Q * stretch / p->f_max;
+  double a = log(TENDON_TOE_DEPTH), b = log1p(-TENDON_TOE_DEPTH) + x;
+  double sum, k;
+  if (a == b) { /* logaddexp's first branch: e^t = 1 */
+    sum = a + MJMTU_LOGE2;
+    k = p->k_see * 0.5;
+  } else {
+    double t = a - b;
+    if (t > 0.0) {
+      double e = exp(-t);
+      sum = a + log1p(e);
+      k = p->k_see * (e / (1.0 + e));
+    } else if (t <= 0.0) {
+      double e = exp(t);
+      sum = b + log1p(e);
+      k = p->k_see / (1.0 + e);
+    } else {
+      sum = t; /* NaN, as logaddexp */
+      k = t;
+    }
+  }
+  *force = p->f_max / TENDON_TOE_Q * sum;
+  *stiffness = k;
+}
+
 static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_old, double l_mtu_new,
                                 double activation, double dt, double span, int exact_fv) {
   be_point out;
@@ -76,10 +109,7 @@ static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_ol
   double stretch = l_mtu_new - l_ce - p->l_see0;
   double force, stiffness;
   if (stretch > 0.0) {
-    double x = p->k_see * TENDON_TOE_Q * stretch / p->f_max;
-    force = p->f_max / TENDON_TOE_Q *
-            logaddexp(log(TENDON_TOE_DEPTH), log1p(-TENDON_TOE_DEPTH) + x);
-    stiffness = p->k_see * (1.0 - TENDON_TOE_DEPTH * exp(-TENDON_TOE_Q * force / p->f_max));
+    see_force_stiffness(p, stretch, &force, &stiffness);
   } else {
     force = 0.0; /* slack: no tension, no stiffness */
     stiffness = 0.0;

@@ -35,6 +35,9 @@
 #define TENDON_TOE_Q 20.0
 #define TENDON_TOE_DEPTH 0.9
 
+/* ln 2, as numpy's NPY_LOGE2 (logaddexp) */
+#define MJMTU_LOGE2 0.693147180559945309417232121458176568
+
 /* fV as v~ -> -inf: 1.8 + 0.8 G / 7.56 (same operation order as curves.py) */
 #define FV_ECCENTRIC_ASYMPTOTE (FV_ECCENTRIC_PLATEAU + 0.8 * FV_CURVATURE_G / FV_ECCENTRIC_SLOPE)
 /* fV as v~ -> +inf: -G */
