@@ -37,7 +37,7 @@ from numpy.typing import ArrayLike
 
 from .energetics import time_derivative
 from .errors import InputError
-from .curves import fiber_force_length_passive_sawicki2016
+from .curves import TENDON_TOE_DEPTH, TENDON_TOE_Q, fiber_force_length_passive_sawicki2016
 from .mtu import MuscleTendonParameters, activation_from_force, fiber_force, tendon_length
 
 #: The sharing rules by name (one so far; see the module docstring).
@@ -112,19 +112,28 @@ def passive_equilibrium_force(p: MuscleTendonParameters, l_mtu_m: ArrayLike, ite
     l_mtu = l_mtu[taut]
     hi = out[taut]
     lo = np.zeros_like(hi)
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        if np.all((mid == lo) | (mid == hi)):
-            # every bracket is two adjacent doubles: the remaining halvings cannot move hi (at mid = lo,
-            # h(lo) <= 0 as when lo was set; at mid = hi only lo may move), so stop: same result
-            break
-        # the fibre's force at a = 0 and v = 0 is F_max fL_pas exactly (fiber_force's active term is
-        # 0·fL_act·fV(0) = +0 for any finite or infinite length, NaN with a NaN one, as fL_pas is)
-        l_norm = (l_mtu - tendon_length(p, mid)) / p.l_ce0
-        h = mid - p.f_max * fiber_force_length_passive_sawicki2016(l_norm, p.passive_zero_below_l_ce0)
-        up = h > 0.0
-        hi = np.where(up, mid, hi)
-        lo = np.where(up, lo, mid)
+    # tendon_length and fL_pas written out here with the same operations in the same order (so the
+    # same doubles), without their per-call overhead (a third of a strain-mode stride's Python time
+    # for a taut swing); their scalars are the same numbers computed once
+    see_scale = p.f_max / (p.k_see * TENDON_TOE_Q)
+    log1p_depth = np.log1p(-TENDON_TOE_DEPTH)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for i in range(iterations):
+            mid = 0.5 * (lo + hi)
+            if i % 4 == 0 and np.all((mid == lo) | (mid == hi)):
+                # every bracket is two adjacent doubles: the remaining halvings cannot move hi (at
+                # mid = lo, h(lo) <= 0 as when lo was set; at mid = hi only lo may move), so stop:
+                # same result (checked every 4th halving: the ones between are no-ops too)
+                break
+            # the fibre's force at a = 0 and v = 0 is F_max fL_pas exactly (fiber_force's active term
+            # is 0·fL_act·fV(0) = +0 for any finite or infinite length, NaN with a NaN one, as fL_pas is)
+            y = TENDON_TOE_Q * mid / p.f_max
+            stretch = see_scale * (y + np.log1p(-TENDON_TOE_DEPTH * np.exp(-y)) - log1p_depth)
+            l_norm = (l_mtu - (p.l_see0 + np.where(mid > 0.0, stretch, 0.0))) / p.l_ce0
+            h = mid - p.f_max * fiber_force_length_passive_sawicki2016(l_norm, p.passive_zero_below_l_ce0)
+            up = h > 0.0
+            hi = np.where(up, mid, hi)
+            lo = np.where(up, lo, mid)
     out[taut] = hi
     return out
 
