@@ -39,8 +39,13 @@ shared machine falls on both (in rotating order, so none always runs first). Wha
   threaded results are compared with serial ones bit for bit. thread_machine_efficiency_c_loop_only is
   the same ratio for the C loop alone on prepared MjData (no Python per stride): what the machine gives
   two threads at that time, the reference for thread_batch_efficiency.
-- batch_efficiency: batch_strides_per_s / (workers / stride_forward_ms): the batch's throughput on all
-  workers against what that many workers would give at one stride's own time (the issue's target 0.85).
+- batch_efficiency: the batch's throughput on all workers against what that many workers would give at
+  one stride's own time (the issue's target 0.85): t_serial / (workers·t_batch), paired by round, where
+  t_serial is the same batch's strides run one after another in this process (batch_task_ms_serial per
+  task: strain-mode strides with their own exo stiffness or morphology), timed in the same rounds so that
+  a slow phase of the machine falls on both. batch_efficiency_vs_activation_stride is the older form,
+  n_tasks·t_stride / (workers·t_batch) with stride_forward's activation-mode stride timed in the same
+  rounds (batch_stride_ms_same_rounds): it also counts that a strain task costs more than that stride.
 - study_trials_per_s: the population study's throughput (fit + 31-point inverse sweep 0-250 N·m/rad +
   sweet spot per Moore 2015 trial, all 35 trials) on a warmed process pool of all cores;
   study_trials_per_s_serial the same in this process.
@@ -288,7 +293,7 @@ def _strides_here(n: int) -> None:
         play(model, data, mode="activation", activation=activation)
 
 
-def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
+def bench_batch(m, stride, activation, n_tasks: int, repeats: int) -> dict:
     ks = np.linspace(0, 250, n_tasks // 2)
     tasks = [StrideTask(exo_stiffness=float(k)) for k in ks] + [
         StrideTask(muscle=MuscleTendonParameters.from_morphology(float(l), 330e3))
@@ -301,6 +306,10 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
         batch_times = interleaved({
             "one": lambda: run_batch(m, stride, tasks, executor=one),
             "all": lambda: run_batch(m, stride, tasks, executor=all_),
+            # the batch's own strides one after another in this process: batch_efficiency's reference
+            "serial": lambda: run_batch(m, stride, tasks, executor=None),
+            # stride_forward's stride, timed in the same rounds: the older reference
+            "stride": lambda: run_stride(m, stride, mode="activation", activation=activation, callbacks="native"),
         }, repeats)
         times = medians(batch_times)
         # the machine's own scaling for this work: one copy of it on one worker, against one copy on
@@ -318,6 +327,14 @@ def bench_batch(m, stride, n_tasks: int, repeats: int) -> dict:
         "batch_strides_per_s": len(tasks) / times["all"],
         "batch_strides_per_s_one_worker": len(tasks) / times["one"],
         "batch_scaling": paired_ratio(batch_times, "one", "all"),
+        # throughput on all workers / (workers / one stride's time), paired by round; the stride is the
+        # batch's own (its tasks run serially here), and beside it stride_forward's activation stride
+        "batch_efficiency": statistics.median(tser / (cores * ta)
+                                              for tser, ta in zip(batch_times["serial"], batch_times["all"])),
+        "batch_task_ms_serial": statistics.median(batch_times["serial"]) / len(tasks) * 1e3,
+        "batch_efficiency_vs_activation_stride": statistics.median(
+            len(tasks) * ts / (cores * ta) for ts, ta in zip(batch_times["stride"], batch_times["all"])),
+        "batch_stride_ms_same_rounds": statistics.median(batch_times["stride"]) * 1e3,
         "machine_scaling_same_work": cores * paired_ratio(same_work, "one", "all"),
         "batch_parallel_equals_serial": identical,
     }
@@ -422,9 +439,7 @@ def main(argv: list[str] | None = None) -> int:
         out["fit_s"] = median_s(lambda: fit_morphology(fit_problem(base, stride, strain)), max(5, args.repeats // 2))
         out["sweep_inverse_1000_s"] = median_s(lambda: run_sweep(fitted, stride, np.linspace(0, 400, 1000), forward=False), 5)
         out["sweep_forward_17_s"] = median_s(lambda: run_sweep(fitted, stride, np.arange(0, 401, 25.0), forward=True), 3)
-    out.update(bench_batch(fitted, stride, args.batch_tasks, max(5, args.repeats // 3)))
-    # what the batch gives against what its workers would give at one stride's own time
-    out["batch_efficiency"] = out["batch_strides_per_s"] / (out["batch_workers"] / (out["stride_forward_ms"] * 1e-3))
+    out.update(bench_batch(fitted, stride, activation, args.batch_tasks, max(5, args.repeats // 3)))
     out.update(bench_study(args.study_trials, 3))
     if not args.no_opensim and not args.only_study:
         try:
