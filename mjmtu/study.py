@@ -56,6 +56,7 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     from .profile_timing import stride_toe_off
     from .tendon_fit import fit_tendon, profile_stride
 
+    _check_ce_profile(ce_profile)
     info = trial_info(trial)
     stride = load_moore2015_trial(trial)
     m = load_model()
@@ -86,6 +87,13 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     return row
 
 
+def _check_ce_profile(ce_profile: str) -> None:
+    from .errors import InputError
+
+    if ce_profile not in CE_PROFILE_OPTIONS:
+        raise InputError(f"ce_profile must be one of {', '.join(CE_PROFILE_OPTIONS)}, got {ce_profile!r}")
+
+
 def _sweet_spot_columns(m, stride, params, stiffness: Sequence[float], metabolic: str, suffix: str = "") -> dict:
     """The inverse sweep of one trial with the tendon ``params``: its sweet spot and change curve."""
     from .model import with_overrides
@@ -112,11 +120,14 @@ def run_subject(subject: str, trial_rows: Sequence[dict], stiffness: Sequence[fl
     from .model import load_model
     from .tendon_fit import fit_tendon, profile_stride
 
+    _check_ce_profile(ce_profile)
     rows = sorted(trial_rows, key=lambda r: r["speed_m_s"])
     m = load_model()
     strides = [load_moore2015_trial(r["trial"]) for r in rows]
     ps = [profile_stride(m, s, swing, label=r["trial"]) for s, r in zip(strides, rows)]
-    med = lambda name: float(np.median([r[name] for r in rows]))  # noqa: E731
+
+    def med(name: str) -> float:  # the per-trial fits' median: the subject-level fit's start
+        return float(np.median([r[name] for r in rows]))
     fixed = fit_tendon(ps, "fixed", starts=[(med("l_mtu0_fixed_m"), med("k_see_fixed_n_per_mm") * 1e3, None)])
     per_trial_profiles = [InformedProfileParameters(r["l_stance"], r["l_peak"]) for r in rows]
     informed = fit_tendon(ps, "informed", starts=[(med("l_mtu0_informed_m"), med("k_see_informed_n_per_mm") * 1e3,

@@ -289,3 +289,12 @@ def test_sweep_progress_callback_counts_to_the_total():
             report(done, 8)
     lines = buf.getvalue().splitlines()
     assert lines[0] == "forward check: 0/8" and lines[-1] == "forward check: 8/8"
+
+
+def test_an_unknown_ce_profile_option_is_refused_by_name():
+    from mjmtu.study import run_subject
+
+    with pytest.raises(InputError, match="ce_profile"):
+        run_trial("T017", K_SMALL, ce_profile="measured")
+    with pytest.raises(InputError, match="ce_profile"):
+        run_subject("S01", [], K_SMALL, ce_profile="")
