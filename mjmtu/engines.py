@@ -138,4 +138,8 @@ class KillWorkerOnce:
             return self.func(*args, **kwargs)
         os.write(fd, str(os.getpid()).encode())
         os.close(fd)
+        return self.fault(*args, **kwargs)
+
+    def fault(self, *args, **kwargs):
+        """What the first call does once its pid is written: end the worker."""
         os._exit(17)

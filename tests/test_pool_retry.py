@@ -17,6 +17,7 @@ import pytest
 
 import mjmtu.batch as batch
 from mjmtu.batch import RetryingProcessPool, StrideTask, _plain_process_pool, process_pool, run_batch
+from mjmtu.engines import KillWorkerOnce
 from mjmtu.mtu import MuscleTendonParameters
 
 _RUN_CHUNK = batch._run_chunk  # the real one, before a test wraps it
@@ -34,21 +35,12 @@ def _square_after(i: int, delay_s: float) -> int:
     return i * i
 
 
-class PidThenWait:
+class PidThenWait(KillWorkerOnce):
     """A picklable task wrapper (fault injection): the first call anywhere writes its worker's pid into
     ``marker`` and waits (at most WAIT_S) for the test to kill that worker; every later call runs the
     task. If the worker is not killed, it runs the task too (the test then fails on its own check)."""
 
-    def __init__(self, func, marker: str | Path) -> None:
-        self.func, self.marker = func, str(marker)
-
-    def __call__(self, *args, **kwargs):
-        try:
-            fd = os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
-        except FileExistsError:
-            return self.func(*args, **kwargs)
-        os.write(fd, str(os.getpid()).encode())
-        os.close(fd)
+    def fault(self, *args, **kwargs):
         time.sleep(WAIT_S)
         return self.func(*args, **kwargs)
 
