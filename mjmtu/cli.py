@@ -254,10 +254,21 @@ def cmd_fit(args) -> int:
 
         check_budget(args.uncertainty)
     fig = f"fit.{args.format}"
+    if args.ce_profile == "informed" and args.uncertainty is not None:
+        raise InputError("--uncertainty perturbs the fixed CE profile's fit; use it with --ce-profile fixed")
     with output_set(args.out, command="fit", force=args.force, expected=("fit.json", "fitted.xml", fig),
                     inputs=_inputs(args)) as tmp:
         result = fit_morphology(prob, settings=settings)
+        informed = None
+        if args.ce_profile == "informed":
+            from .tendon_fit import fit_tendon, informed_fit_result, informed_starts, profile_stride_from
+
+            ps = profile_stride_from(prob, strain)
+            informed = fit_tendon([ps], "informed", informed_starts(result.params.l_mtu0, result.params.k_see), settings)
+            result = informed_fit_result(informed, ps, settings)
         _write_fit(result, m, stride, strain, tmp, args.format, _inputs(args))
+        if informed is not None:
+            _add_to_json(tmp / "fit.json", "ce_profile", _informed_record(informed))
         if args.uncertainty is not None:
             _fit_uncertainty(args, m, stride, strain, tmp)
     out = args.out
@@ -267,15 +278,34 @@ def cmd_fit(args) -> int:
     return 0
 
 
+def _informed_record(fit) -> dict:
+    """fit.json's ``ce_profile`` for the informed option: the fitted profile, its bounds and sources."""
+    from .ce_profiles import FASCICLE_SHARE_LAI2015, INFORMED_BOUNDS
+
+    stride = fit.strides[0]
+    return {"option": "informed", "l_stance": stride.profile.l_stance, "l_peak": stride.profile.l_peak,
+            "bounds": {"l_stance": list(INFORMED_BOUNDS[0]), "l_peak": list(INFORMED_BOUNDS[1])},
+            "bounds_source": "Rubenson et al. 2012, J Exp Biol 215:3539: active soleus range in walking 0.70-0.94 L0",
+            "fascicle_share": stride.fascicle_share, "fascicle_share_lai2015": FASCICLE_SHARE_LAI2015,
+            "synthetic": True}
+
+
+def _add_to_json(path: Path, key: str, value) -> None:
+    import json
+
+    from .results_io import write_json
+
+    record = json.loads(path.read_text(encoding="utf-8"))
+    record[key] = value
+    write_json(path, record)
+
+
 def _fit_uncertainty(args, m, stride, strain, out: Path) -> None:
     """fit.json gains an ``uncertainty`` object: the K_SEE (and sweet-spot) intervals and the ranked
     sensitivities over what the data do not determine (mjmtu.uncertainty)."""
-    import json
-
     from .engines import default_jobs, open_engine
     from .model import to_xml
     from .progress import Progress
-    from .results_io import write_json
     from .study import uncertainty_markdown
     from .sweep import parse_stiffness
     from .uncertainty import UncertaintyInputs, check_budget, run_uncertainty
@@ -287,9 +317,7 @@ def _fit_uncertainty(args, m, stride, strain, out: Path) -> None:
     with open_engine(jobs) as engine, Progress(chunks, "uncertainty: chunks", "quiet" if args.quiet else "auto") as bar:
         unc = run_uncertainty(inp, args.uncertainty, engine.executor, chunks, progress=bar.update)
     unc["sweep_for_k_opt_Nm_per_rad"] = "0:250:25"
-    record = json.loads((out / "fit.json").read_text(encoding="utf-8"))
-    record["uncertainty"] = unc
-    write_json(out / "fit.json", record)
+    _add_to_json(out / "fit.json", "uncertainty", unc)
     print("\n".join(uncertainty_markdown({"fit": unc})))
 
 
@@ -673,6 +701,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--uncertainty", type=int, metavar="N", help="also propagate what the data do not determine into "
                    "K_SEE and the sweet spot: N model evaluations (Morris, SALib; 12-1200), written to fit.json")
     p.add_argument("--jobs", type=int, help="worker processes for --uncertainty (default: the cores, at most 8)")
+    p.add_argument("--ce-profile", choices=("fixed", "informed"), default="fixed",
+                   help="CE profile: fixed (default; the seed's one SYNTHETIC curve) or informed (its two parameters "
+                        "fitted with the tendon, within Rubenson 2012's bounds; not with --strain)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
     _add_output_options(p, "mjmtu_out/fit")
     _add_limit_options(p)

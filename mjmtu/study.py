@@ -37,15 +37,6 @@ POPULATION_COLUMNS = (
 STUDY_FILES = ("population.csv", "subjects.csv", "summary.json", "study.md")
 
 
-def _informed_starts(fixed_l_mtu0: float, fixed_k_see: float, n: int = 1):
-    """Starts of the informed fit: from the fixed-profile fit's tendon, with the fixed curve's profile
-    and with a shorter one (under load the fibres may be shorter: Lai 2015)."""
-    from .ce_profiles import FIXED_PROFILE_PARAMETERS, InformedProfileParameters
-
-    return [(fixed_l_mtu0, fixed_k_see, [FIXED_PROFILE_PARAMETERS] * n),
-            (fixed_l_mtu0, fixed_k_see, [InformedProfileParameters(0.85, 0.75)] * n)]
-
-
 def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_alexander1997",
               swing: str = "passive", ce_profile: str = "informed") -> dict:
     """One trial's fits under both CE profile options, the inverse sweep and sweet spot with the
@@ -54,7 +45,7 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     from .fit import fit_morphology, whole_stride_rmse
     from .model import load_model
     from .profile_timing import stride_toe_off
-    from .tendon_fit import fit_tendon, profile_stride
+    from .tendon_fit import fit_tendon, informed_starts, profile_stride
 
     _check_ce_profile(ce_profile)
     info = trial_info(trial)
@@ -63,7 +54,7 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     ps = profile_stride(m, stride, swing, label=trial)
     fixed = fit_morphology(ps.problem)
     fixed_share = fascicle_share(ps.problem.l_ce_norm * fixed.params.l_ce0, ps.problem.l_mtu_m, ps.stance())
-    informed = fit_tendon([ps], "informed", starts=_informed_starts(fixed.params.l_mtu0, fixed.params.k_see))
+    informed = fit_tendon([ps], "informed", starts=informed_starts(fixed.params.l_mtu0, fixed.params.k_see))
     inf_stride = informed.strides[0]
     if ce_profile == "informed":
         p, rmse, converged = informed.params, inf_stride.rmse_nm, informed.success

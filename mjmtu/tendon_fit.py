@@ -22,11 +22,12 @@ from typing import Sequence
 import numpy as np
 from scipy.optimize import Bounds, minimize
 
-from .ce_profiles import (CE_PROFILE_OPTIONS, FIXED_PROFILE_PARAMETERS, INFORMED_BOUNDS, InformedProfileParameters,
-                          fascicle_share, informed_knot_values, informed_soleus_strain, knot_basis)
-from .data import StrideData, synthetic_soleus_strain
+from .ce_profiles import (CE_PROFILE_OPTIONS, FIXED_PROFILE_PARAMETERS, INFORMED_BOUNDS, KNOT_PERCENT,
+                          InformedProfileParameters, fascicle_share, informed_knot_values, informed_soleus_strain,
+                          knot_basis)
+from .data import StrainProfile, StrideData, synthetic_soleus_strain
 from .errors import InputError
-from .fit import FitProblem, RmseSettings, evaluate, fit_problem
+from .fit import FitProblem, FitResult, RmseSettings, evaluate, fit_problem
 from .model import ShankFootModel
 from .mtu import MuscleTendonParameters, X_BIO_SAWICKI2016
 
@@ -66,6 +67,31 @@ def profile_stride(m: ShankFootModel, stride: StrideData, swing_treatment: str =
     return ProfileStride(problem, knot_basis(family.percent_stride, stride.percent_stride), label)
 
 
+def profile_stride_from(problem: FitProblem, strain: StrainProfile, label: str = "") -> ProfileStride:
+    """A :class:`ProfileStride` from a fit problem built on the bundled profile ``strain`` (aligned or
+    not): the informed family has the bundled profile's knots, so their (warped) places are its."""
+    knots = np.asarray(strain.percent_stride, dtype=float)
+    if not strain.synthetic or knots.size != KNOT_PERCENT.size:
+        raise InputError("the informed CE profile replaces the bundled SYNTHETIC profile; it cannot be fitted on a "
+                         f"user profile ({strain.source}): a measured profile is used as it is (--ce-profile fixed)")
+    return ProfileStride(problem, knot_basis(knots, problem.percent_stride), label)
+
+
+def informed_fit_result(fit: "TendonFit", stride: ProfileStride, settings: RmseSettings = RmseSettings()) -> FitResult:
+    """One stride's informed :class:`TendonFit` as a :class:`mjmtu.fit.FitResult` (for fit.json,
+    fitted.xml and the fit figure), its problem carrying the fitted profile."""
+    p, profile = fit.params, fit.strides[0].profile
+    prob = stride.with_profile(profile)
+    return FitResult(
+        params=p, rmse_nm=fit.strides[0].rmse_nm, rmse_plain_nm=fit.strides[0].rmse_plain_nm, nfev=fit.nfev, nit=0,
+        success=fit.success, start=(X_BIO_SAWICKI2016.l_mtu0, X_BIO_SAWICKI2016.k_see), settings=settings,
+        data_source=prob.data_source, strain_synthetic=True,
+        strain_source=(f"SYNTHETIC informed CE profile (l_stance {profile.l_stance:.3f}, l_peak {profile.l_peak:.3f} L0, "
+                       "fitted within Rubenson 2012's bounds)"),
+        moment_model_nm=prob.moment(p.l_mtu0, p.k_see), problem=prob,
+    )
+
+
 @dataclass(frozen=True)
 class StrideFit:
     """One stride's share of a tendon fit: its profile parameters (None: fixed curve), S11 RMSE (N·m,
@@ -99,6 +125,13 @@ class TendonFit:
                          "l_stance": None if s.profile is None else s.profile.l_stance,
                          "l_peak": None if s.profile is None else s.profile.l_peak} for s in self.strides],
         }
+
+
+def informed_starts(l_mtu0: float, k_see: float, n: int = 1) -> list:
+    """Starts of an informed fit from a fixed-profile fit's tendon (L_MTU0 in m, K_SEE in N/m): with the
+    fixed curve's profile, and with a shorter one under load (the fibres may be shorter: Lai 2015)."""
+    return [(l_mtu0, k_see, [FIXED_PROFILE_PARAMETERS] * n),
+            (l_mtu0, k_see, [InformedProfileParameters(0.85, 0.75)] * n)]
 
 
 def _unpack(x: np.ndarray, n: int, option: str) -> tuple[float, float, list[InformedProfileParameters | None]]:

@@ -68,3 +68,27 @@ def test_bad_input_is_refused_by_name(strides):
         fit_tendon([], "fixed")
     with pytest.raises(InputError, match="2 strides"):
         fit_tendon(strides, "informed", starts=[(0.366, 315e3, [InformedProfileParameters(0.8, 0.8)])])
+
+
+def test_fit_command_with_the_informed_profile(tmp_path, capsys):
+    import json
+
+    from mjmtu.cli import main
+
+    assert main(["fit", "--ce-profile", "informed", "--out", str(tmp_path / "fi"), "--quiet"]) == 0
+    record = json.loads((tmp_path / "fi" / "fit.json").read_text())
+    ce = record["ce_profile"]
+    assert ce["option"] == "informed" and ce["synthetic"] and ce["bounds"]["l_peak"] == [0.70, 0.92]
+    assert INFORMED_BOUNDS[0][0] <= ce["l_stance"] <= INFORMED_BOUNDS[0][1]
+    assert INFORMED_BOUNDS[1][0] <= ce["l_peak"] <= INFORMED_BOUNDS[1][1]
+    assert main(["fit", "--out", str(tmp_path / "fx"), "--quiet"]) == 0
+    fixed = json.loads((tmp_path / "fx" / "fit.json").read_text())
+    assert "ce_profile" not in fixed and record["rmse_nm"] < fixed["rmse_nm"]
+    assert "informed CE profile" in record["strain"]
+    # a measured profile is used as it is; the uncertainty factors are the fixed profile's
+    csv = tmp_path / "strain.csv"
+    csv.write_text("percent_stride,l_ce_norm\n" + "".join(f"{p},{0.85 + 0.02 * np.sin(p / 16)}\n" for p in range(0, 100, 5)))
+    assert main(["fit", "--ce-profile", "informed", "--strain", str(csv), "--out", str(tmp_path / "bad")]) == 2
+    assert "--ce-profile fixed" in capsys.readouterr().err
+    assert main(["fit", "--ce-profile", "informed", "--uncertainty", "12", "--out", str(tmp_path / "bad2")]) == 2
+    assert not (tmp_path / "bad").exists() and not (tmp_path / "bad2").exists()
