@@ -46,8 +46,9 @@ shared machine falls on both (in rotating order, so none always runs first). Wha
   a slow phase of the machine falls on both. batch_efficiency_vs_activation_stride is the older form,
   n_tasks·t_stride / (workers·t_batch) with stride_forward's activation-mode stride timed in the same
   rounds (batch_stride_ms_same_rounds): it also counts that a strain task costs more than that stride.
-- study_trials_per_s: the population study's throughput (fit + 31-point inverse sweep 0-250 N·m/rad +
-  sweet spot per Moore 2015 trial, all 35 trials) on a warmed process pool of all cores;
+- study_trials_per_s: the population study's per-trial throughput (mjmtu.study.run_trial: the fits under
+  both CE profile options, fixed and informed, + 31-point inverse sweep 0-250 N·m/rad + sweet spot per
+  Moore 2015 trial, all 35 trials; not the per-subject stage) on a warmed process pool of all cores;
   study_trials_per_s_serial the same in this process.
 - dask_to_pool: the same study (--study-trials of them) on a warmed 2-worker dask LocalCluster / on a warmed
   2-worker process pool, paired by round (when dask.distributed is installed: `pip install .[dask]`).
