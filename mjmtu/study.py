@@ -23,6 +23,13 @@ import numpy as np
 from .ce_profiles import CE_PROFILE_OPTIONS, FASCICLE_SHARE_LAI2015, INFORMED_BOUNDS
 from .population import TrialInfo, load_moore2015_trial, trial_info
 
+#: A trial whose toe-off (found from its net moment, 5 % of the stance peak) comes later than this
+#: (% stride) is flagged for a look, and kept in the statistics: toe-off in normal walking is at about
+#: 60-62 % of the stride (Perry & Burnfield, Gait Analysis, 2nd ed., 2010) and the moment criterion puts
+#: the Moore 2015 trials' at 62-69 %, but two trials (T057 at 77.5 %, T077 at 73.8 %) sit far past the rest,
+#: which a per-trial mean over cycles of different timing, or an event-detection slip, can produce.
+LATE_TOE_OFF_PERCENT = 70.0
+
 #: Table S1 of Sawicki & Khan 2016: the experimental range of Achilles tendon stiffness, N/mm.
 K_SEE_RANGE_SAWICKI2016_N_PER_MM = (188.0, 805.0)
 
@@ -32,7 +39,7 @@ POPULATION_COLUMNS = (
     "k_opt_Nm_per_rad", "k_opt_interior", "metabolic_change_at_opt_pct", "metabolic_total_at_k0_J", "ce_profile",
     "k_see_fixed_n_per_mm", "rmse_fixed_nm", "k_see_informed_n_per_mm", "rmse_informed_nm", "l_stance", "l_peak",
     "fascicle_share_fixed", "fascicle_share_informed",
-    "k_opt_Nm_per_rad_subject_tendon", "metabolic_change_at_opt_pct_subject_tendon",
+    "k_opt_Nm_per_rad_subject_tendon", "metabolic_change_at_opt_pct_subject_tendon", "late_toe_off",
 )
 STUDY_FILES = ("population.csv", "subjects.csv", "summary.json", "study.md")
 
@@ -52,6 +59,7 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     stride = load_moore2015_trial(trial)
     m = load_model()
     ps = profile_stride(m, stride, swing, label=trial)
+    toe_off = stride_toe_off(stride).percent
     fixed = fit_morphology(ps.problem)
     fixed_share = fascicle_share(ps.problem.l_ce_norm * fixed.params.l_ce0, ps.problem.l_mtu_m, ps.stance())
     informed = fit_tendon([ps], "informed", starts=informed_starts(fixed.params.l_mtu0, fixed.params.k_see))
@@ -65,7 +73,8 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     row = {
         "trial": trial, "subject": info.subject, "speed_m_s": info.speed_m_s, "mass_kg": info.mass_kg,
         "excluded_from_mean": int(info.excluded_from_mean), "n_cycles": info.n_cycles,
-        "duration_s": stride.duration_s, "toe_off_percent": stride_toe_off(stride).percent, "ce_profile": ce_profile,
+        "duration_s": stride.duration_s, "toe_off_percent": toe_off, "late_toe_off": int(toe_off > LATE_TOE_OFF_PERCENT),
+        "ce_profile": ce_profile,
         "l_mtu0_m": p.l_mtu0, "l_ce0_m": p.l_ce0, "l_see0_m": p.l_see0, "k_see_n_per_mm": p.k_see / 1e3,
         "rmse_nm": rmse, "rmse_whole_stride_nm": whole, "fit_converged": int(converged),
         "k_see_fixed_n_per_mm": fixed.params.k_see / 1e3, "l_mtu0_fixed_m": fixed.params.l_mtu0,
@@ -281,6 +290,9 @@ def summarize(rows: Sequence[dict], settings: dict | None = None) -> dict:
         "k_see_spread_by_profile": {option: k_see_spreads(rows, f"k_see_{option}_n_per_mm") for option in CE_PROFILE_OPTIONS},
         "excluded_trials": [{n: r[n] for n in ("trial", "subject", "speed_m_s", "k_see_n_per_mm", "rmse_nm",
                                                "k_opt_Nm_per_rad", "metabolic_change_at_opt_pct")} for r in exc],
+        "late_toe_off_trials": {r["trial"]: r["toe_off_percent"] for r in rows if r["late_toe_off"]},
+        "late_toe_off_policy": (f"trials whose toe-off comes after {LATE_TOE_OFF_PERCENT:g} % stride are flagged "
+                                "(late_toe_off = 1 in population.csv) and kept in the statistics"),
         "excluded_policy": ("trials with excluded_from_mean = 1 (subject S03: 'ankle moments are odd', per the data's "
                             "provenance) are in population.csv, flagged, and left out of every statistic here"),
         "n_trials": len(rows), "n_included": len(inc),
@@ -414,10 +426,13 @@ def study_markdown(rows: Sequence[dict], summary: dict, run: dict, fig_ext: str 
           "Each curve is the mean over the speed's trials of the total ankle-muscle (plantarflexor + tibialis anterior) "
           "metabolic change from k = 0; the band is ± 1 SD across trials.", "",
           "## Is the fitted tendon a property of the subject?", ""] + tendon_markdown(s, fig_ext) + [
-          "## Excluded trials", "", s["excluded_policy"] + ".", ""]
+          "## Excluded and flagged trials", "", s["excluded_policy"] + ".", ""]
     for r in s["excluded_trials"]:
         L.append(f"- {r['trial']} ({r['speed_m_s']:g} m/s): K_SEE {r['k_see_n_per_mm']:.0f} N/mm, RMSE {r['rmse_nm']:.1f} N·m, "
                  f"k_opt {r['k_opt_Nm_per_rad']:g} N·m/rad ({r['metabolic_change_at_opt_pct']:+.1f} %)")
+    if s["late_toe_off_trials"]:
+        late = ", ".join(f"{t} ({p:.1f} %)" for t, p in s["late_toe_off_trials"].items())
+        L += ["", f"Flagged, {s['late_toe_off_policy']}: {late}."]
     if "uncertainty" in s:
         L += ["", "## Uncertainty (what the data do not determine)", ""] + uncertainty_markdown(s["uncertainty"])
     L += ["", "## Per trial", "",

@@ -298,3 +298,22 @@ def test_an_unknown_ce_profile_option_is_refused_by_name():
         run_trial("T017", K_SMALL, ce_profile="measured")
     with pytest.raises(InputError, match="ce_profile"):
         run_subject("S01", [], K_SMALL, ce_profile="")
+
+
+def test_late_toe_off_trials_are_flagged_and_kept(pool_study):
+    from mjmtu.profile_timing import stride_toe_off
+    from mjmtu.study import LATE_TOE_OFF_PERCENT, study_markdown, summarize
+
+    late = [t.trial for t in moore2015_trials()
+            if stride_toe_off(load_moore2015_trial(t.trial)).percent > LATE_TOE_OFF_PERCENT]
+    assert late == ["T057", "T077"]
+    out, res = pool_study
+    header = (out / "population.csv").read_text().splitlines()[0].split(",")
+    assert "late_toe_off" in header and all(r["late_toe_off"] == 0 for r in res["rows"])
+    rows = [dict(r) for r in res["rows"]]
+    rows[1].update(late_toe_off=1, toe_off_percent=75.0)  # T017, as if it were late
+    s = summarize(rows)
+    assert s["late_toe_off_trials"] == {"T017": 75.0}
+    assert s["by_speed"]["1.2"]["n"] == 1  # flagged, not left out
+    s["subject_level"] = res["summary"]["subject_level"]
+    assert "T017 (75.0 %)" in study_markdown(rows, s, res["run"])
