@@ -25,9 +25,9 @@ from scipy.optimize import minimize
 
 from .data import StrainProfile, StrideData
 from .errors import InputError
-from .load_sharing import passive_equilibrium_force
+from .load_sharing import passive_binds, passive_equilibrium_force
 from .model import ShankFootModel, mtu_geometry
-from .mtu import CE_FRACTION_SAWICKI2016, MuscleTendonParameters, X_BIO_SAWICKI2016, fiber_force, tendon_length
+from .mtu import CE_FRACTION_SAWICKI2016, MuscleTendonParameters, X_BIO_SAWICKI2016
 from .curves import tendon_force_length_sawicki2016
 
 #: Table S1: X_bio and its RMSE, as published (Sawicki & Khan 2016).
@@ -113,17 +113,13 @@ class FitProblem:
         l_ce0 = self.ce_fraction * l_mtu0
         stretch = self.l_mtu_m - self.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
         force = tendon_force_length_sawicki2016(stretch, self.f_max, k_see)
-        swing = self.passive_swing() & (force > 0.0)
-        if swing.any():
+        swing = np.flatnonzero(self.passive_swing() & (force > 0.0))  # a slack tendon carries nothing to cap
+        if swing.size:
             # the fibre follows the profile where that leaves the tendon slack, and is held at the passive
-            # equilibrium where the profile would stretch it: F = min(F_profile, F_passive). The passive
-            # equilibrium is solved only where it can bind: h(F) = F - F_pas(L_MTU - L_SEE(F)) rises with F
-            # and is zero at F_passive, so F_profile <= F_passive wherever h(F_profile) <= 0
+            # equilibrium where the profile would stretch it: F = min(F_profile, F_passive), the
+            # equilibrium solved only where it is the smaller
             p = self.parameters(l_mtu0, k_see)
-            l_mtu = self.l_mtu_m[swing]
-            zero = np.zeros_like(l_mtu)
-            h = force[swing] - fiber_force(p, zero, l_mtu - tendon_length(p, force[swing]), zero)
-            binds = np.flatnonzero(swing)[h > 0.0]
+            binds = swing[passive_binds(p, self.l_mtu_m[swing], force[swing])]
             if binds.size:
                 passive = passive_equilibrium_force(p, self.l_mtu_m[binds])
                 force[binds] = np.minimum(force[binds], passive)

@@ -138,6 +138,18 @@ def passive_equilibrium_force(p: MuscleTendonParameters, l_mtu_m: ArrayLike, ite
     return out
 
 
+def passive_binds(p: MuscleTendonParameters, l_mtu_m: ArrayLike, force_n: ArrayLike) -> np.ndarray:
+    """True where an inactive MTU of length ``l_mtu_m`` (m) cannot carry ``force_n`` (N, the tendon force at
+    a prescribed fibre length): there its passive equilibrium (:func:`passive_equilibrium_force`) is
+    the smaller force. h(F) = F - F_pas(L_MTU - L_SEE(F)) rises with F and is zero at the passive
+    equilibrium, so F exceeds it exactly where h(F) > 0. Cheaper than solving the equilibrium: callers
+    solve it only where this is True."""
+    f = np.asarray(force_n, dtype=float)
+    l_norm = (np.asarray(l_mtu_m, dtype=float) - tendon_length(p, f)) / p.l_ce0
+    # the fibre's force at a = 0 is F_max fL_pas exactly (as in passive_equilibrium_force)
+    return (f > 0.0) & (f - p.f_max * fiber_force_length_passive_sawicki2016(l_norm, p.passive_zero_below_l_ce0) > 0.0)
+
+
 def fiber_capacity(p: MuscleTendonParameters, l_ce_m: ArrayLike, v_ce_m_s: ArrayLike) -> np.ndarray:
     """Fibre force (N) at full activation and the given state: F_max·(fL·max(fV, 0) + fL_pas).
 

@@ -211,3 +211,21 @@ def test_passive_equilibrium_stops_early_with_the_same_bits(reading):
         with np.errstate(invalid="ignore"):
             assert np.array_equal(passive_equilibrium_force(p, odd), _passive_equilibrium_all_halvings(p, odd),
                                   equal_nan=True)
+
+
+@pytest.mark.parametrize("reading", ["as_printed", "zero_below_l_ce0"])
+def test_passive_binds_where_the_passive_equilibrium_is_the_smaller_force(reading):
+    from dataclasses import replace
+
+    from mjmtu.load_sharing import passive_binds
+
+    p = replace(PF, fl_passive_reading=reading)
+    l_mtu = np.repeat(p.l_see0 + p.l_ce0 + np.linspace(-0.004, 0.012, 9), 7)
+    force = np.tile(np.linspace(0.0, 900.0, 7), 9)
+    passive = passive_equilibrium_force(p, l_mtu)
+    binds = passive_binds(p, l_mtu, force)
+    assert binds.any() and not binds.all()
+    assert np.array_equal(binds, passive < force)
+    taut = passive > 0.0  # right at the equilibrium: a part in 1e9 either side
+    for scale, expected in ((1.0 + 1e-9, True), (1.0 - 1e-9, False)):
+        assert np.all(passive_binds(p, l_mtu[taut], passive[taut] * scale) == expected)
