@@ -264,8 +264,9 @@ def cmd_fit(args) -> int:
             from .tendon_fit import fit_tendon, informed_fit_result, informed_starts, profile_stride_from
 
             ps = profile_stride_from(prob, strain)
-            informed = fit_tendon([ps], "informed", informed_starts(result.params.l_mtu0, result.params.k_see), settings)
-            result = informed_fit_result(informed, ps, settings)
+            start = (result.params.l_mtu0, result.params.k_see)  # the fixed profile's fit
+            informed = fit_tendon([ps], "informed", informed_starts(*start), settings)
+            result = informed_fit_result(informed, ps, start, settings)
         _write_fit(result, m, stride, strain, tmp, args.format, _inputs(args))
         if informed is not None:
             _add_to_json(tmp / "fit.json", "ce_profile", _informed_record(informed))

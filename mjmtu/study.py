@@ -51,7 +51,6 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     from .ce_profiles import fascicle_share
     from .fit import fit_morphology, whole_stride_rmse
     from .model import load_model
-    from .profile_timing import stride_toe_off
     from .tendon_fit import fit_tendon, informed_starts, profile_stride
 
     _check_ce_profile(ce_profile)
@@ -59,7 +58,11 @@ def run_trial(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_
     stride = load_moore2015_trial(trial)
     m = load_model()
     ps = profile_stride(m, stride, swing, label=trial)
-    toe_off = stride_toe_off(stride).percent
+    toe_off = ps.problem.toe_off_percent  # fit_problem's stride_toe_off (GRF, else the net moment)
+    if toe_off is None:
+        from .errors import InputError
+
+        raise InputError(f"trial {trial}: no toe-off found in its ground reaction or net moment")
     fixed = fit_morphology(ps.problem)
     fixed_share = fascicle_share(ps.problem.l_ce_norm * fixed.params.l_ce0, ps.problem.l_mtu_m, ps.stance())
     informed = fit_tendon([ps], "informed", starts=informed_starts(fixed.params.l_mtu0, fixed.params.k_see))

@@ -77,14 +77,16 @@ def profile_stride_from(problem: FitProblem, strain: StrainProfile, label: str =
     return ProfileStride(problem, knot_basis(knots, problem.percent_stride), label)
 
 
-def informed_fit_result(fit: "TendonFit", stride: ProfileStride, settings: RmseSettings = RmseSettings()) -> FitResult:
+def informed_fit_result(fit: "TendonFit", stride: ProfileStride, start: tuple[float, float],
+                        settings: RmseSettings = RmseSettings()) -> FitResult:
     """One stride's informed :class:`TendonFit` as a :class:`mjmtu.fit.FitResult` (for fit.json,
-    fitted.xml and the fit figure), its problem carrying the fitted profile."""
+    fitted.xml and the fit figure), its problem carrying the fitted profile; ``start`` is the tendon
+    (L_MTU0 in m, K_SEE in N/m) the fit started from."""
     p, profile = fit.params, fit.strides[0].profile
     prob = stride.with_profile(profile)
     return FitResult(
-        params=p, rmse_nm=fit.strides[0].rmse_nm, rmse_plain_nm=fit.strides[0].rmse_plain_nm, nfev=fit.nfev, nit=0,
-        success=fit.success, start=(X_BIO_SAWICKI2016.l_mtu0, X_BIO_SAWICKI2016.k_see), settings=settings,
+        params=p, rmse_nm=fit.strides[0].rmse_nm, rmse_plain_nm=fit.strides[0].rmse_plain_nm, nfev=fit.nfev,
+        nit=fit.nit, success=fit.success, start=start, settings=settings,
         data_source=prob.data_source, strain_synthetic=True,
         strain_source=(f"SYNTHETIC informed CE profile (l_stance {profile.l_stance:.3f}, l_peak {profile.l_peak:.3f} L0, "
                        "fitted within Rubenson 2012's bounds)"),
@@ -112,8 +114,9 @@ class TendonFit:
     params: MuscleTendonParameters
     strides: tuple[StrideFit, ...]
     objective: float  #: sum over strides of the S11 RMSE (N·m), at the optimum
-    nfev: int
+    nfev: int  #: objective evaluations over all starts
     success: bool
+    nit: int = 0  #: Nelder-Mead iterations over all starts
 
     def to_json(self) -> dict:
         p = self.params
@@ -170,7 +173,7 @@ def fit_tendon(
         return sum(_stride_objective(s.with_profile(p), l_mtu0, k_see, settings) for s, p in zip(strides, profiles))
 
     starts = list(starts) if starts else [(X_BIO_SAWICKI2016.l_mtu0, X_BIO_SAWICKI2016.k_see, None)]
-    best, nfev = None, 0
+    best, nfev, nit = None, 0, 0
     for l_mtu0, k_see, profiles in starts:
         x0 = [l_mtu0 / scale[0], k_see / scale[1]]
         if option == "informed":
@@ -182,6 +185,7 @@ def fit_tendon(
         res = minimize(objective, x0, method="Nelder-Mead", bounds=Bounds(lo, hi),
                        options={**TENDON_NM_OPTIONS, "adaptive": x0.size > 2})
         nfev += int(res.nfev)
+        nit += int(res.nit)
         if best is None or res.fun < best.fun:
             best = res
     l_mtu0, k_see, profiles = _unpack(best.x, n, option)
@@ -193,4 +197,4 @@ def fit_tendon(
         fits.append(StrideFit(s.label, p, evaluate(prob, l_mtu0, k_see, settings),
                               evaluate(prob, l_mtu0, k_see, RmseSettings(inflate=False)),
                               fascicle_share(l_ce, prob.l_mtu_m, s.stance())))
-    return TendonFit(option, params, tuple(fits), float(sum(f.rmse_nm for f in fits)), nfev, bool(best.success))
+    return TendonFit(option, params, tuple(fits), float(sum(f.rmse_nm for f in fits)), nfev, bool(best.success), nit)
