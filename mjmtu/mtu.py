@@ -462,6 +462,41 @@ def _see_force_stiffness_scalar(p: MuscleTendonParameters, stretch: float) -> tu
     return p.f_max / _SEE_Q * total, k
 
 
+def _fl_active_scalar(p: MuscleTendonParameters, l_norm: float) -> float:
+    """Scalar fiber_force_length_active_sawicki2016 in the muscle's reading of S2."""
+    return math.exp(-math.pow(abs((l_norm / p.fl_active_peak - 1.0) / _FL_A_WIDTH), _FL_A_EXP))
+
+
+def _fl_passive_scalar(p: MuscleTendonParameters, l_norm: float) -> float:
+    """Scalar fiber_force_length_passive_sawicki2016 in the muscle's reading of S3."""
+    if p.passive_zero_below_l_ce0 and l_norm < 1.0:
+        return 0.0
+    return _FL_P_SCALE * math.exp(_FL_P_RATE * (l_norm - 1.0))
+
+
+def tendon_length_scalar(p: MuscleTendonParameters, force_n: float) -> float:
+    """:func:`tendon_length` for one force (N), in m, with the C library's operations (math, not numpy:
+    numpy's SIMD exp and log, used on AVX-512 machines, may differ from the C library's by an ulp)."""
+    y = _SEE_Q * force_n / p.f_max
+    dl = p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
+    return p.l_see0 + (dl if force_n > 0.0 else 0.0)
+
+
+def activation_from_force_scalar(p: MuscleTendonParameters, force_n: float, l_ce: float, v_ce: float) -> float:
+    """:func:`activation_from_force`'s activation at one point (unclipped; +-inf where there is demand
+    but no capacity), with the C library's operations, as :func:`tendon_length_scalar`."""
+    l_norm = l_ce / p.l_ce0
+    demand = force_n / p.f_max - _fl_passive_scalar(p, l_norm)
+    v = v_ce / p.v_max
+    if v >= 0.0:
+        fv = (1.0 - v) / (1.0 + v / _FV_G)
+    else:
+        fv = _FV_PLATEAU - 0.8 * (1.0 + v) / (1.0 - _FV_SLOPE * v / _FV_G)
+    capacity = _fl_active_scalar(p, l_norm) * fv
+    a = demand / capacity if capacity > 0.0 else math.copysign(math.inf, demand)
+    return 0.0 if demand == 0.0 else a
+
+
 def _fv_inverse(f: float) -> float:
     """Scalar fiber_force_velocity_inverse_sawicki2016: v~ at which fV = f."""
     if f <= _FV_CON_ASYM:
@@ -636,18 +671,13 @@ def isometric_fiber_length(p: MuscleTendonParameters, l_mtu: float, activation: 
     where a force appears balances the slack tendon; the result is the shortest of them, the fiber
     that just takes up the tendon's slack, L_MTU - L_SEE0 (the state the forward step also holds).
     """
-    peak, zero_below = p.fl_active_peak, p.passive_zero_below_l_ce0
-
-    def fl_pas_at(l_norm: float) -> float:
-        return 0.0 if zero_below and l_norm < 1.0 else _FL_P_SCALE * math.exp(_FL_P_RATE * (l_norm - 1.0))
-
     def residual(l_ce: float) -> float:
         # scalar S1 at V_CE = 0 (fV = 1) against the scalar SEE law: this runs once per forward stride
         stretch = l_mtu - l_ce - p.l_see0
         f_see = _tendon_force_scalar(p, stretch) if stretch > 0.0 else 0.0
         l_norm = l_ce / p.l_ce0
-        fl_act = math.exp(-math.pow(abs((l_norm / peak - 1.0) / _FL_A_WIDTH), _FL_A_EXP))
-        fl_pas = fl_pas_at(l_norm)
+        fl_act = _fl_active_scalar(p, l_norm)
+        fl_pas = _fl_passive_scalar(p, l_norm)
         return f_see - p.f_max * (activation * fl_act + fl_pas)
 
     lo, hi = 1e-6 * p.l_ce0, l_mtu - p.l_see0
@@ -657,7 +687,7 @@ def isometric_fiber_length(p: MuscleTendonParameters, l_mtu: float, activation: 
     # a tighter lower end: fL_act <= 1 and fL_pas does not decrease with L (in either reading), so
     # the fiber force at the solution is at most F_max (a + fL_pas(hi)), and the tendon cannot be
     # stretched more than that force needs
-    y = _SEE_Q * (activation + fl_pas_at(hi / p.l_ce0))
+    y = _SEE_Q * (activation + _fl_passive_scalar(p, hi / p.l_ce0))
     max_stretch = p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
     lo = max(lo, hi - max_stretch * (1.0 + 1e-9) - 1e-12)
     r_lo = residual(lo)

@@ -44,9 +44,11 @@ from .load_sharing import MuscleGeometry, passive_equilibrium_force, share_ankle
 from .model import ShankFootModel, moment_arm, muscle_geometry
 from .mtu import (
     activation_from_force,
+    activation_from_force_scalar,
     isometric_fiber_length,
     tendon_force,
     tendon_length,
+    tendon_length_scalar,
 )
 from .native import PLAYBACK_RECORDS
 from .validate import check_run_stride, real_array
@@ -273,7 +275,7 @@ def run_stride(
                 mujoco.mj_fwdPosition(model, data)
                 l_mtu0 = float(data.ten_length[ten])
                 data.act[adr] = (isometric_fiber_length(p, l_mtu0, float(a_in[0])) if start == "isometric"
-                                 else l_mtu0 - float(tendon_length(p, f_target[0])))
+                                 else l_mtu0 - tendon_length_scalar(p, float(f_target[0])))
             records = np.empty((len(PLAYBACK_RECORDS), n))
             rec = dict(zip(PLAYBACK_RECORDS, records))
             for k in range(n):
@@ -473,10 +475,10 @@ def _track_activation(
     ten = m.mtu_tendon_id
     l_mtu_pred = float(data.ten_length[ten] + dt * data.ten_velocity[ten])
     l_ce_old = float(data.act[m.act_adr])
-    l_ce_new = l_mtu_pred - float(tendon_length(p, f_next))
+    # scalar twins of tendon_length and activation_from_force: the C track step's operations
+    l_ce_new = l_mtu_pred - tendon_length_scalar(p, f_next)
     v_ce = float(np.clip((l_ce_old - l_ce_new) / dt, -p.v_max, p.v_max))
-    solved = activation_from_force(p, f_next, l_ce_new, v_ce)
-    a = float(solved.activation)
+    a = activation_from_force_scalar(p, f_next, l_ce_new, v_ce)
     if not np.isfinite(a):
         a = 1.0 if a > 0 else 0.0
     a_clipped = min(max(a, 0.0), 1.0)

@@ -78,3 +78,30 @@ def test_see_stiffness_from_the_shared_exp_is_the_s7_stiffness():
         assert force == _tendon_force_scalar(p, float(s))
         assert k == pytest.approx(float(tendon_stiffness_sawicki2016(force, p.f_max, p.k_see)), rel=1e-14, abs=0)
     assert _see_force_stiffness_scalar(p, math.inf) == (math.inf, p.k_see)
+
+
+@pytest.mark.parametrize("fl_passive_reading", mtu.FL_PASSIVE_READINGS)
+@pytest.mark.parametrize("fl_active_reading", mtu.FL_ACTIVE_READINGS)
+def test_scalar_twins_equal_the_array_forms(fl_active_reading, fl_passive_reading):
+    """tendon_length_scalar and activation_from_force_scalar (the C track step's operations, in math)
+    are the array functions at one point: the same infinities, and the same values up to the ulps by
+    which numpy's SIMD exp/log/pow (on AVX-512 machines) may differ from the C library's. Measured: the
+    tendon length equal, the activation within 8.0e-14 relative (where fL_act = exp(-u^4) is small and
+    pow's error is multiplied by u^4)."""
+    base = mtu.MuscleTendonParameters.from_morphology(0.365, 330e3)
+    p = mtu.MuscleTendonParameters(base.l_ce0, base.l_see0, base.k_see, fl_active_reading=fl_active_reading,
+                                   fl_passive_reading=fl_passive_reading)
+    forces = np.linspace(0.0, 1.5 * p.f_max, 501)
+    lengths = np.array([mtu.tendon_length_scalar(p, float(f)) for f in forces])
+    np.testing.assert_allclose(lengths, mtu.tendon_length(p, forces), rtol=1e-15, atol=0.0)
+    assert mtu.tendon_length_scalar(p, -10.0) == p.l_see0
+    rng = np.random.default_rng(0)
+    f = rng.uniform(0.0, p.f_max, 4000)
+    f[:50] = 0.0
+    l_ce = rng.uniform(0.5, 1.6, f.size) * p.l_ce0
+    v_ce = rng.uniform(-1.2, 1.2, f.size) * p.v_max  # beyond V_max: fV <= 0, a = inf
+    ref = mtu.activation_from_force(p, f, l_ce, v_ce).activation
+    got = np.array([mtu.activation_from_force_scalar(p, *point) for point in zip(f, l_ce, v_ce)])
+    assert np.array_equal(np.isinf(got), np.isinf(ref)) and np.isinf(ref).any()
+    finite = np.isfinite(ref)
+    np.testing.assert_allclose(got[finite], ref[finite], rtol=2e-13, atol=0.0)
