@@ -3,9 +3,11 @@ not determine, with SALib's Morris method (elementary effects).
 
 Factors (uniform over their ranges; README "Population study" explains each):
 
-- ``ce_knot_shift``: a uniform shift of the CE profile's stance and push-off knots (every sample from
-  heel strike to the push-off end, the least-l~ sample: the synthetic profile's 0-70 % knots; the
-  85 % swing knot stays) by -0.02..+0.02 L_CE0;
+- ``ce_knot_0pct`` .. ``ce_knot_70pct`` (one Morris group, ``ce_knots``): each of the CE profile's seven
+  stance and push-off knots (the synthetic profile's 0, 10, 30, 45, 52, 60 and 70 % stride: heel strike
+  to the push-off end) moved by its own -0.02..+0.02 L_CE0, so that both the operating length and the
+  profile's shape vary; the 85 % swing knot stays (:func:`perturb_profile_knots`). Grouped (Campolongo
+  et al. 2007, Environ Model Softw 22:1509) so that the seven cost one Morris step, not seven;
 - ``push_off_shift_pct``: the profile's toe-off moved by -3..+3 % stride from where the alignment
   puts it (the warp of :mod:`mjmtu.profile_timing`);
 - ``insertion_z_m``: the calcaneal insertion's vertical position in the foot frame, -0.025..+0.005 m
@@ -16,10 +18,10 @@ Factors (uniform over their ranges; README "Population study" explains each):
   muscle at once;
 - ``f_max_scale``: the plantarflexor's F_max times 0.8..1.2 (Table S1: 6000 N).
 
-Why Morris and not Sobol: one evaluation is a whole fit plus an 11-31-point inverse sweep, 0.3-1.3 s
+Why Morris and not Sobol: one evaluation is a whole fit plus an 11-31-point inverse sweep, 0.1-0.3 s
 here, so the budget is tens to hundreds of evaluations per trial. Saltelli's Sobol estimator needs
-N·(D + 2) evaluations with N of several hundred before its indices settle; Morris ranks the factors
-(mu*, with bootstrap confidence) with r·(D + 1) evaluations, r = 10-20 trajectories. The intervals
+N·(D + 2) evaluations with N of several hundred before its indices settle; Morris ranks the factor
+groups (mu*, with bootstrap confidence) with r·(G + 1) evaluations for G groups, r = 10-20 trajectories. The intervals
 (5-95 %) are percentiles over the same sample points; those sit on Morris's 4-level grid, so the
 intervals are coarse (they are the spread over a designed sample, not a Monte-Carlo estimate).
 """
@@ -31,18 +33,31 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .data import StrainProfile, StrideData
+from .ce_profiles import KNOT_PERCENT
+from .data import StrainProfile, StrideData, synthetic_soleus_strain
 from .errors import InputError
+from .profile_timing import profile_landmark, profile_push_off_end, warp_percent
 
-#: (name, low, high, unit / meaning) of every factor, in SALib's order.
-FACTORS: tuple[tuple[str, float, float, str], ...] = (
-    ("ce_knot_shift", -0.02, 0.02, "L_CE0, added to the stance and push-off knots of the CE profile"),
-    ("push_off_shift_pct", -3.0, 3.0, "% stride, the CE profile's toe-off moved from the data's"),
-    ("insertion_z_m", -0.025, 0.005, "m, calcaneal insertion height (foot frame) at the same mean moment arm"),
-    ("readings", 0.0, 3.0, "S2/S3 level: 0 model's, 1 S2 peak_at_l_ce0, 2 S3 as_printed, 3 both switched"),
-    ("f_max_scale", 0.8, 1.2, "x the plantarflexor's F_max"),
+#: The CE profile's stance and push-off knots (% stride of the bundled synthetic profile, before
+#: alignment): heel strike to the push-off end. Each is its own factor; the swing knot is not varied.
+PROFILE_KNOTS_PERCENT = tuple(float(k) for k in KNOT_PERCENT[KNOT_PERCENT <= 70.0])
+#: How far each knot moves (L_CE0).
+KNOT_RANGE = 0.02
+CE_KNOTS_GROUP = "ce_knots"
+#: (name, low, high, unit / meaning, Morris group) of every factor, in SALib's order.
+FACTORS: tuple[tuple[str, float, float, str, str], ...] = tuple(
+    (f"ce_knot_{k:.0f}pct", -KNOT_RANGE, KNOT_RANGE, f"L_CE0, added to the CE profile's {k:.0f} % knot", CE_KNOTS_GROUP)
+    for k in PROFILE_KNOTS_PERCENT
+) + (
+    ("push_off_shift_pct", -3.0, 3.0, "% stride, the CE profile's toe-off moved from the data's", "push_off_shift_pct"),
+    ("insertion_z_m", -0.025, 0.005, "m, calcaneal insertion height (foot frame) at the same mean moment arm",
+     "insertion_z_m"),
+    ("readings", 0.0, 3.0, "S2/S3 level: 0 model's, 1 S2 peak_at_l_ce0, 2 S3 as_printed, 3 both switched", "readings"),
+    ("f_max_scale", 0.8, 1.2, "x the plantarflexor's F_max", "f_max_scale"),
 )
 FACTOR_NAMES = tuple(f[0] for f in FACTORS)
+#: The Morris groups (what the sensitivities rank), in order of first appearance.
+GROUP_NAMES = tuple(dict.fromkeys(f[4] for f in FACTORS))
 NUM_LEVELS = 4
 #: Bounds of --uncertainty (model evaluations per trial): below this Morris has fewer than 2 trajectories.
 MIN_EVALUATIONS, MAX_EVALUATIONS = 12, 1200
@@ -56,7 +71,8 @@ OUTPUTS = ("k_see_n_per_mm", "l_mtu0_m", "k_opt_Nm_per_rad", "metabolic_change_a
 
 def salib_problem() -> dict:
     """The SALib problem dict of :data:`FACTORS`."""
-    return {"num_vars": len(FACTORS), "names": list(FACTOR_NAMES), "bounds": [[lo, hi] for _, lo, hi, _ in FACTORS]}
+    return {"num_vars": len(FACTORS), "names": list(FACTOR_NAMES), "bounds": [[f[1], f[2]] for f in FACTORS],
+            "groups": [f[4] for f in FACTORS]}
 
 
 def check_budget(n: int, option: str = "--uncertainty") -> int:
@@ -72,26 +88,38 @@ def check_budget(n: int, option: str = "--uncertainty") -> int:
 
 
 def morris_sample(n: int) -> np.ndarray:
-    """The Morris design for a budget of ``n`` evaluations: r = n // (D + 1) trajectories (at least
-    2), r·(D + 1) rows, deterministic (fixed seed)."""
+    """The Morris design for a budget of ``n`` evaluations: r = n // (G + 1) trajectories (at least
+    2) over the G factor groups, r·(G + 1) rows, deterministic (fixed seed)."""
     from SALib.sample import morris
 
     check_budget(n)
-    r = max(2, n // (len(FACTORS) + 1))
+    r = max(2, n // (len(GROUP_NAMES) + 1))
     return morris.sample(salib_problem(), r, num_levels=NUM_LEVELS, seed=SEED)
 
 
-def shift_stance_knots(strain: StrainProfile, shift: float) -> StrainProfile:
-    """The profile with every sample from heel strike to its push-off end (least l~) moved by
-    ``shift`` (L_CE0); swing samples after the push-off end are kept."""
-    if shift == 0.0:
+def perturb_profile_knots(strain: StrainProfile, deltas) -> StrainProfile:
+    """The profile with its stance and push-off knots moved by ``deltas`` (L_CE0, one per
+    :data:`PROFILE_KNOTS_PERCENT`). The knots are placed on ``strain``'s own timing (the bundled
+    profile's percentages warped about its toe-off, or push-off end, onto ``strain``'s, as alignment
+    moves them); every sample from heel strike to the push-off end (least l~) moves by the deltas
+    interpolated linearly between knots, so the bundled profile's knots get exactly their own and a
+    denser, measured profile a smooth change. Samples after the push-off end (swing) are kept."""
+    d = np.asarray(deltas, dtype=float)
+    if d.shape != (len(PROFILE_KNOTS_PERCENT),):
+        raise InputError(f"perturb_profile_knots: one delta per knot ({len(PROFILE_KNOTS_PERCENT)}), got shape {d.shape}")
+    if not d.any():
         return strain
+    bundled = synthetic_soleus_strain()
+    landmark, kind = profile_landmark(strain)
+    reference = bundled.toe_off_percent if kind == "toe-off" else profile_push_off_end(bundled)
+    knots = warp_percent(np.array(PROFILE_KNOTS_PERCENT), reference, landmark)
     p = np.asarray(strain.percent_stride, dtype=float)
     v = np.array(strain.l_ce_norm, dtype=float)
-    end = p[int(np.argmin(v))]
-    v[p <= end] += shift
+    stance = p <= profile_push_off_end(strain)
+    v[stance] += np.interp(p[stance], knots, d)
     v.setflags(write=False)
-    return replace(strain, l_ce_norm=v, source=f"{strain.source}; stance/push-off knots shifted {shift:+.4f} L_CE0")
+    moved = ", ".join(f"{x:+.4f}" for x in d)
+    return replace(strain, l_ce_norm=v, source=f"{strain.source}; stance/push-off knots moved by ({moved}) L_CE0")
 
 
 _insertion_cache: dict = {}
@@ -174,14 +202,16 @@ def evaluate_factors(inp: UncertaintyInputs, row: np.ndarray) -> tuple[float, ..
     from .sweep import stride_kinematics
     from .sweet_spot import optimal_stiffness
 
-    shift, timing, z, level, f_scale = (float(v) for v in row)
+    n_knots = len(PROFILE_KNOTS_PERCENT)
+    deltas = np.asarray(row[:n_knots], dtype=float)
+    timing, z, level, f_scale = (float(v) for v in row[n_knots:])
     m, _ = insertion_model(inp.base_xml, inp.stride, z)
     s2, s3 = READING_LEVELS[int(round(level))]
     muscles = {x.name: replace(x.params, fl_active_reading=s2, fl_passive_reading=s3) for x in m.muscles}
     pf = m.muscles[0]
     muscles[pf.name] = replace(muscles[pf.name], f_max=pf.params.f_max * f_scale)
     m = with_overrides(m, muscles=muscles)
-    strain = shift_stance_knots(inp.strain, shift)
+    strain = perturb_profile_knots(inp.strain, deltas)
     if timing != 0.0:
         from .profile_timing import profile_landmark
 
@@ -206,9 +236,9 @@ def analyze(X: np.ndarray, Y: np.ndarray) -> dict:
     mu* (with its 95 % bootstrap confidence, mu and sigma) for K_SEE and k_opt."""
     from SALib.analyze import morris
 
-    out: dict = {"method": "SALib Morris elementary effects (num_levels=4), intervals = percentiles over the design",
-                 "evaluations": int(X.shape[0]), "trajectories": int(X.shape[0] // (len(FACTORS) + 1)),
-                 "factors": {n: {"low": lo, "high": hi, "meaning": why} for n, lo, hi, why in FACTORS},
+    out: dict = {"method": "SALib Morris elementary effects (num_levels=4, factor groups), intervals = percentiles over the design",
+                 "evaluations": int(X.shape[0]), "trajectories": int(X.shape[0] // (len(GROUP_NAMES) + 1)),
+                 "factors": {n: {"low": lo, "high": hi, "meaning": why, "group": g} for n, lo, hi, why, g in FACTORS},
                  "intervals": {}, "sensitivity": {}}
     for j, name in enumerate(OUTPUTS):
         y = Y[:, j]
@@ -218,9 +248,10 @@ def analyze(X: np.ndarray, Y: np.ndarray) -> dict:
     for name in ("k_see_n_per_mm", "k_opt_Nm_per_rad"):
         y = Y[:, OUTPUTS.index(name)]
         res = morris.analyze(salib_problem(), X, y, num_levels=NUM_LEVELS, seed=SEED, num_resamples=200)
-        ranked = sorted(range(len(FACTORS)), key=lambda i: (-float(res["mu_star"][i]), i))
+        names = list(res["names"])  # the groups, as SALib orders them
+        ranked = sorted(range(len(names)), key=lambda i: (-float(res["mu_star"][i]), i))
         out["sensitivity"][name] = [
-            {"factor": FACTOR_NAMES[i], "mu_star": _finite(res["mu_star"][i]),
+            {"factor": names[i], "mu_star": _finite(res["mu_star"][i]),
              "mu_star_conf": _finite(res["mu_star_conf"][i]), "mu": _finite(res["mu"][i]),
              "sigma": _finite(res["sigma"][i])} for i in ranked]
     return out

@@ -14,19 +14,48 @@ from mjmtu.cli import main
 from mjmtu.data import load_moore2015, synthetic_soleus_strain
 from mjmtu.errors import InputError
 from mjmtu.model import load_model, mtu_geometry, to_xml
-from mjmtu.uncertainty import (FACTOR_NAMES, OUTPUTS, UncertaintyInputs, check_budget, evaluate_factors,
-                               insertion_model, morris_sample, run_uncertainty, shift_stance_knots)
+from mjmtu.data import StrainProfile
+from mjmtu.profile_timing import align_profile_to_stride, profile_push_off_end
+from mjmtu.uncertainty import (FACTOR_NAMES, GROUP_NAMES, OUTPUTS, PROFILE_KNOTS_PERCENT, UncertaintyInputs,
+                               check_budget, evaluate_factors, insertion_model, morris_sample,
+                               perturb_profile_knots, run_uncertainty)
 
 K = tuple(np.arange(0.0, 251.0, 25.0))
 
 
-def test_knot_shift_moves_stance_and_push_off_knots_only():
+def test_each_knot_moves_by_its_own_delta_and_swing_stays():
     base = synthetic_soleus_strain()
-    moved = shift_stance_knots(base, 0.02)
     p = np.asarray(base.percent_stride)
+    assert PROFILE_KNOTS_PERCENT == tuple(p[p <= 70])  # heel strike to the push-off end
+    deltas = np.array([0.02, -0.02, 0.01, 0.0, -0.01, 0.015, -0.005])
+    moved = perturb_profile_knots(base, deltas)
     d = np.asarray(moved.l_ce_norm) - np.asarray(base.l_ce_norm)
-    assert np.allclose(d[p <= 70], 0.02) and np.all(d[p > 70] == 0) and (p > 70).sum() == 1
-    assert "shifted" in moved.source and moved.synthetic
+    np.testing.assert_allclose(d[p <= 70], deltas, rtol=0, atol=1e-15)
+    assert np.all(d[p > 70] == 0) and (p > 70).sum() == 1
+    assert "moved" in moved.source and moved.synthetic
+    assert perturb_profile_knots(base, np.zeros(7)) is base
+    with pytest.raises(InputError, match="one delta per knot"):
+        perturb_profile_knots(base, np.zeros(3))
+
+
+def test_knots_follow_the_profiles_timing_and_interpolate_between():
+    """On a profile aligned to a later toe-off the knots sit where alignment moved them; a dense
+    profile between two knots moves by the linear interpolation of their deltas."""
+    stride = load_moore2015(1.2)
+    base = synthetic_soleus_strain()
+    later = align_profile_to_stride(base, stride, toe_off_percent=base.toe_off_percent + 4.0)
+    deltas = np.linspace(-0.02, 0.02, 7)
+    d = np.asarray(perturb_profile_knots(later, deltas).l_ce_norm) - np.asarray(later.l_ce_norm)
+    pl = np.asarray(later.percent_stride)
+    np.testing.assert_allclose(d[pl <= pl[6]], deltas, rtol=0, atol=1e-15)
+    dense_p = np.linspace(0.0, 95.0, 96)
+    dense = StrainProfile(dense_p, base.at(dense_p), synthetic=True, source="dense", toe_off_percent=base.toe_off_percent)
+    dd = np.asarray(perturb_profile_knots(dense, deltas).l_ce_norm) - np.asarray(dense.l_ce_norm)
+    assert dd[20] == pytest.approx(0.5 * (deltas[1] + deltas[2]))  # 20 % lies halfway between the 10 and 30 % knots
+    end = profile_push_off_end(dense)  # the dense spline's least l~, a little after the 70 % knot
+    assert 70 < end < 75
+    np.testing.assert_allclose(dd[(dense_p > 70) & (dense_p <= end)], deltas[-1], rtol=1e-12)
+    assert np.all(dd[dense_p > end] == 0)
 
 
 def test_insertion_height_keeps_the_mean_moment_arm():
@@ -47,13 +76,13 @@ def test_insertion_height_keeps_the_mean_moment_arm():
 def test_the_models_own_factors_give_the_plain_fit():
     stride = load_moore2015(1.2)
     inp = UncertaintyInputs(stride, synthetic_soleus_strain(), to_xml(load_model()), K)
-    k_see, l_mtu0, k_opt, change = evaluate_factors(inp, np.array([0.0, 0.0, -0.01, 0.0, 1.0]))
+    k_see, l_mtu0, k_opt, change = evaluate_factors(inp, np.array([0.0] * 7 + [0.0, -0.01, 0.0, 1.0]))
     assert k_see == pytest.approx(314.6, abs=0.2)  # README: 314.6 N/mm
     assert l_mtu0 == pytest.approx(0.3657, abs=2e-4)
     assert k_opt == 200.0
     # push-off later -> stiffer tendon (the issue's review: +-3 % gives 284 or 381 with --swing profile)
-    later = evaluate_factors(inp, np.array([0.0, 3.0, -0.01, 0.0, 1.0]))[0]
-    earlier = evaluate_factors(inp, np.array([0.0, -3.0, -0.01, 0.0, 1.0]))[0]
+    later = evaluate_factors(inp, np.array([0.0] * 7 + [3.0, -0.01, 0.0, 1.0]))[0]
+    earlier = evaluate_factors(inp, np.array([0.0] * 7 + [-3.0, -0.01, 0.0, 1.0]))[0]
     assert earlier < k_see - 20 < later - 40
 
 
@@ -75,7 +104,7 @@ def test_small_propagation_reports_intervals_and_ranked_sensitivities():
         iv = u["intervals"][name]
         assert iv["p5"] <= iv["p50"] <= iv["p95"]
     ranked = u["sensitivity"]["k_see_n_per_mm"]
-    assert sorted(x["factor"] for x in ranked) == sorted(FACTOR_NAMES)
+    assert sorted(x["factor"] for x in ranked) == sorted(GROUP_NAMES)
     mus = [x["mu_star"] for x in ranked]
     assert mus == sorted(mus, reverse=True)
     assert 200 < u["intervals"]["k_see_n_per_mm"]["p5"] < 314.6 < u["intervals"]["k_see_n_per_mm"]["p95"] < 450
@@ -87,7 +116,8 @@ def test_fit_uncertainty_writes_an_uncertainty_object(tmp_path):
     assert rec["k_see_n_per_mm"] == pytest.approx(314.6, abs=0.2)
     u = rec["uncertainty"]
     assert set(u["intervals"]) == set(OUTPUTS) and u["evaluations"] == 12
-    assert len(u["sensitivity"]["k_see_n_per_mm"]) == len(FACTOR_NAMES)
+    assert len(u["sensitivity"]["k_see_n_per_mm"]) == len(GROUP_NAMES)
+    assert set(u["factors"]) == set(FACTOR_NAMES)
 
 
 def test_a_model_without_the_insertion_site_is_an_input_error():
