@@ -139,11 +139,30 @@ def run_subject(subject: str, trial_rows: Sequence[dict], stiffness: Sequence[fl
     out = {"subject": subject, "excluded_from_mean": int(rows[0]["excluded_from_mean"]), "n_trials": len(rows),
            "ce_profile": ce_profile, "trials": [r["trial"] for r in rows],
            "speeds_m_s": [r["speed_m_s"] for r in rows], "fits": {"fixed": fixed.to_json(), "informed": informed.to_json()},
+           "table_s1_edge": _fit_at_table_s1_edge(ps, chosen),
            "per_trial_rmse_nm": {"fixed": [r["rmse_fixed_nm"] for r in rows],
                                  "informed": [r["rmse_informed_nm"] for r in rows]},
            "sweet_spot": [_sweet_spot_columns(m, s, chosen.params, stiffness, metabolic, "_subject_tendon")
                           for s in strides]}
     return out
+
+
+def _fit_at_table_s1_edge(strides: Sequence, free) -> dict | None:
+    """When a subject-level tendon (``free``, a TendonFit) lies outside Table S1's K_SEE range: the same
+    fit with K_SEE held at the nearest end of the range (L_MTU0 and the profile parameters refitted),
+    and how much worse its objective is: what the published range costs this subject's fit, so that a
+    reader sees whether the data reject it or barely tell. None inside the range."""
+    from .tendon_fit import fit_tendon
+
+    lo, hi = K_SEE_RANGE_SAWICKI2016_N_PER_MM
+    k = free.params.k_see / 1e3
+    if lo <= k <= hi:
+        return None
+    edge = lo if k < lo else hi
+    profiles = [f.profile for f in free.strides] if free.option == "informed" else None
+    held = fit_tendon(strides, free.option, starts=[(free.params.l_mtu0, edge * 1e3, profiles)], hold_k_see=edge * 1e3)
+    return {"k_see_n_per_mm": edge, "fit": held.to_json(),
+            "objective_increase_pct": 100.0 * (held.objective / free.objective - 1.0)}
 
 
 def run_study(
@@ -322,6 +341,14 @@ def subject_level_summary(subjects: Sequence[dict], ce_profile: str = "informed"
                  "outside_table_s1_range": {s["subject"]: s["fits"][option]["k_see_n_per_mm"] for s in inc
                                             if not lo <= s["fits"][option]["k_see_n_per_mm"] <= hi},
                  "by_speed": {}}
+        if option == ce_profile:
+            entry["held_at_table_s1_edge"] = {
+                s["subject"]: {"k_see_n_per_mm": e["k_see_n_per_mm"], "objective_increase_pct": e["objective_increase_pct"],
+                               "l_mtu0_m": e["fit"]["l_mtu0_m"],
+                               "rmse_nm": {_speed_key(v): f["rmse_nm"] for v, f in zip(s["speeds_m_s"], e["fit"]["strides"])},
+                               "rmse_ratio_to_per_trial": {_speed_key(v): f["rmse_nm"] / r for v, f, r in
+                                                           zip(s["speeds_m_s"], e["fit"]["strides"], s["per_trial_rmse_nm"][option])}}
+                for s in inc if (e := s.get("table_s1_edge"))}
         speeds = sorted({v for s in inc for v in s["speeds_m_s"]})
         for sp in speeds:
             subj_rmse = [f["rmse_nm"] for s in inc for v, f in zip(s["speeds_m_s"], s["fits"][option]["strides"]) if v == sp]
@@ -358,6 +385,9 @@ def subjects_csv_text(subjects: Sequence[dict]) -> str:
     header += [f"{name}_{sp:g}" for name in per_speed for sp in SUBJECT_SPEEDS]
     header += ["k_see_fixed_n_per_mm", "k_see_informed_n_per_mm"]
     header += [f"rmse_{option}_nm_{sp:g}" for option in CE_PROFILE_OPTIONS for sp in SUBJECT_SPEEDS]
+    # only for a tendon outside Table S1's range: the fit with K_SEE held at the range's nearest end
+    header += ["k_see_held_at_table_s1_edge_n_per_mm", "objective_increase_at_table_s1_edge_pct"]
+    header += [f"rmse_at_table_s1_edge_nm_{sp:g}" for sp in SUBJECT_SPEEDS]
     lines = [",".join(header)]
     for s in subjects:
         fit = s["fits"][s["ce_profile"]]
@@ -375,6 +405,12 @@ def subjects_csv_text(subjects: Sequence[dict]) -> str:
         row += [cell(cols[name], sp) for name in per_speed for sp in SUBJECT_SPEEDS]
         row += [_cell(s["fits"][o]["k_see_n_per_mm"]) for o in CE_PROFILE_OPTIONS]
         row += [cell([f["rmse_nm"] for f in s["fits"][o]["strides"]], sp) for o in CE_PROFILE_OPTIONS for sp in SUBJECT_SPEEDS]
+        edge = s.get("table_s1_edge")
+        if edge:
+            row += [_cell(edge["k_see_n_per_mm"]), _cell(edge["objective_increase_pct"])]
+            row += [cell([f["rmse_nm"] for f in edge["fit"]["strides"]], sp) for sp in SUBJECT_SPEEDS]
+        else:
+            row += [""] * (2 + len(SUBJECT_SPEEDS))
         lines.append(",".join(row))
     return "\n".join(lines) + "\n"
 
@@ -490,6 +526,12 @@ def tendon_markdown(s: dict, fig_ext: str = "png") -> list[str]:
             L.append(f"- {option}: subject-level K_SEE {_fmt(ks['mean'], '.0f')} ± {_fmt(ks['sd'], '.0f')} N/mm "
                      f"({_fmt(ks['min'], '.0f')}–{_fmt(ks['max'], '.0f')}); {e['n_in_table_s1_range']} of {sub['n_subjects']} "
                      f"subjects inside Table S1's {lo:g}–{hi:g} N/mm (outside: {outside})")
+        for subject, e in sub[sub["ce_profile"]].get("held_at_table_s1_edge", {}).items():
+            worst = max(e["rmse_ratio_to_per_trial"].values())
+            L.append(f"  - {subject} with K_SEE held at {e['k_see_n_per_mm']:g} N/mm ({sub['ce_profile']}, L_MTU0 and "
+                     f"profiles refitted): summed RMSE {e['objective_increase_pct']:+.1f} %; RMSE by speed "
+                     + ", ".join(f"{k} m/s {v:.2f}" for k, v in e["rmse_nm"].items())
+                     + f" N·m, at most {worst:.2f}× the per-trial fit")
         L.append("")
     shares = {o: [e[f"fascicle_share_{o}"]["mean"] for e in s["by_speed"].values()] for o in CE_PROFILE_OPTIONS}
     L += [f"Fibre share of the MTU's stance length change (Lai et al. 2015 report about {FASCICLE_SHARE_LAI2015:.0%} in "

@@ -151,12 +151,14 @@ def _stride_objective(problem: FitProblem, l_mtu0: float, k_see: float, settings
 def fit_tendon(
     strides: Sequence[ProfileStride], option: str = "informed",
     starts: Sequence[tuple[float, float, Sequence[InformedProfileParameters] | None]] | None = None,
-    settings: RmseSettings = RmseSettings(),
+    settings: RmseSettings = RmseSettings(), hold_k_see: float | None = None,
 ) -> TendonFit:
     """Fit one tendon to ``strides`` with the CE profile ``option`` (:data:`CE_PROFILE_OPTIONS`).
 
     ``starts``: (L_MTU0 in m, K_SEE in N/m, one profile per stride or None for the fixed curve's
     parameters) for each start; the best optimum wins (default: the seed's X_bio and the fixed curve).
+    ``hold_k_see`` (N/m): K_SEE held at this value and everything else fitted (the objective's profile
+    at one stiffness: what holding the tendon there costs the fit); the starts' K_SEE is then ignored.
     """
     if option not in CE_PROFILE_OPTIONS:
         raise InputError(f"fit_tendon: option must be one of {', '.join(CE_PROFILE_OPTIONS)}, got {option!r}")
@@ -168,8 +170,18 @@ def fit_tendon(
     lo = [b[0] for b in TENDON_SCALED_BOUNDS] + ([INFORMED_BOUNDS[0][0], INFORMED_BOUNDS[1][0]] * n if option == "informed" else [])
     hi = [b[1] for b in TENDON_SCALED_BOUNDS] + ([INFORMED_BOUNDS[0][1], INFORMED_BOUNDS[1][1]] * n if option == "informed" else [])
 
+    if hold_k_see is not None:
+        held = float(hold_k_see) / scale[1]
+        if not (np.isfinite(held) and lo[1] <= held <= hi[1]):
+            raise InputError(f"fit_tendon: hold_k_see must be a stiffness in N/m within "
+                             f"{lo[1] * scale[1]:g}..{hi[1] * scale[1]:g}, got {hold_k_see!r}")
+        del lo[1], hi[1]
+
+    def full(x: np.ndarray) -> np.ndarray:  # the free unknowns with a held K_SEE put back in its place
+        return x if hold_k_see is None else np.insert(x, 1, held)
+
     def objective(x: np.ndarray) -> float:
-        l_mtu0, k_see, profiles = _unpack(x, n, option)
+        l_mtu0, k_see, profiles = _unpack(full(x), n, option)
         return sum(_stride_objective(s.with_profile(p), l_mtu0, k_see, settings) for s, p in zip(strides, profiles))
 
     starts = list(starts) if starts else [(X_BIO_SAWICKI2016.l_mtu0, X_BIO_SAWICKI2016.k_see, None)]
@@ -181,6 +193,8 @@ def fit_tendon(
             if len(profiles) != n:
                 raise InputError(f"fit_tendon: a start gives {len(profiles)} profiles for {n} strides")
             x0 += [v for p in profiles for v in p.as_tuple()]
+        if hold_k_see is not None:
+            del x0[1]
         x0 = np.clip(np.asarray(x0, dtype=float), lo, hi)
         res = minimize(objective, x0, method="Nelder-Mead", bounds=Bounds(lo, hi),
                        options={**TENDON_NM_OPTIONS, "adaptive": x0.size > 2})
@@ -188,7 +202,7 @@ def fit_tendon(
         nit += int(res.nit)
         if best is None or res.fun < best.fun:
             best = res
-    l_mtu0, k_see, profiles = _unpack(best.x, n, option)
+    l_mtu0, k_see, profiles = _unpack(full(best.x), n, option)
     params = strides[0].problem.parameters(l_mtu0, k_see)
     fits = []
     for s, p in zip(strides, profiles):

@@ -15,7 +15,7 @@ from mjmtu.cli import main
 from mjmtu.errors import InputError
 from mjmtu.population import SUBJECT_TRIALS, load_moore2015_trial, moore2015_trials, select_trials
 from mjmtu.progress import Progress
-from mjmtu.study import k_see_spreads, population_csv_text, run_trial, study_command
+from mjmtu.study import K_SEE_RANGE_SAWICKI2016_N_PER_MM, k_see_spreads, population_csv_text, run_trial, study_command
 
 K_SMALL = (0.0, 125.0, 250.0)
 
@@ -317,3 +317,26 @@ def test_late_toe_off_trials_are_flagged_and_kept(pool_study):
     assert s["by_speed"]["1.2"]["n"] == 1  # flagged, not left out
     s["subject_level"] = res["summary"]["subject_level"]
     assert "T017 (75.0 %)" in study_markdown(rows, s, res["run"])
+
+
+def test_a_tendon_outside_table_s1_is_also_fitted_held_at_the_ranges_end(pool_study):
+    """Inside Table S1's range nothing more is fitted; outside it the same subject-level fit is redone with
+    K_SEE held at the nearest end, and that can only cost the fit (subjects.csv and summary.json say how much)."""
+    out, res = pool_study
+    lo, hi = K_SEE_RANGE_SAWICKI2016_N_PER_MM
+    lines = (out / "subjects.csv").read_text().splitlines()
+    header = lines[0].split(",")
+    rows = {ln.split(",")[0]: dict(zip(header, ln.split(","))) for ln in lines[1:]}
+    branches = set()
+    for s in res["subjects"]:
+        fit, edge = s["fits"][s["ce_profile"]], s["table_s1_edge"]
+        inside = lo <= fit["k_see_n_per_mm"] <= hi
+        branches.add(inside)
+        if inside:
+            assert edge is None and rows[s["subject"]]["k_see_held_at_table_s1_edge_n_per_mm"] == ""
+            continue
+        nearest = lo if fit["k_see_n_per_mm"] < lo else hi
+        assert edge["k_see_n_per_mm"] == nearest and edge["fit"]["k_see_n_per_mm"] == pytest.approx(nearest, rel=1e-12)
+        assert edge["fit"]["objective_nm"] >= fit["objective_nm"] - 1e-9 and edge["objective_increase_pct"] >= -1e-7
+        assert float(rows[s["subject"]]["objective_increase_at_table_s1_edge_pct"]) == edge["objective_increase_pct"]
+    assert branches == {True, False}  # S01 inside; S03 on T025 alone below the range

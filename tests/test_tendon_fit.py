@@ -92,3 +92,20 @@ def test_fit_command_with_the_informed_profile(tmp_path, capsys):
     assert "--ce-profile fixed" in capsys.readouterr().err
     assert main(["fit", "--ce-profile", "informed", "--uncertainty", "12", "--out", str(tmp_path / "bad2")]) == 2
     assert not (tmp_path / "bad").exists() and not (tmp_path / "bad2").exists()
+
+
+def test_holding_k_see_profiles_the_objective(strides):
+    """hold_k_see: K_SEE stays where it is held; held at the free optimum's K the fit is the free one
+    (L_MTU0 to 1e-7, objective to 1e-9: measured equal), and held 20 % either side it costs more."""
+    free = fit_tendon(strides, "fixed")
+    at = fit_tendon(strides, "fixed", starts=[(free.params.l_mtu0, 1.0, None)], hold_k_see=free.params.k_see)
+    assert at.params.k_see == free.params.k_see
+    assert at.params.l_mtu0 == pytest.approx(free.params.l_mtu0, rel=1e-7)
+    assert at.objective == pytest.approx(free.objective, rel=1e-9)
+    for factor in (0.8, 1.2):
+        held = fit_tendon(strides, "fixed", starts=[(free.params.l_mtu0, 1.0, None)],
+                          hold_k_see=factor * free.params.k_see)
+        assert held.params.k_see == factor * free.params.k_see
+        assert held.objective > free.objective + 0.5  # measured +1.2 to +1.4 N·m on these two strides
+    with pytest.raises(InputError, match="hold_k_see"):
+        fit_tendon(strides, "fixed", hold_k_see=-1.0)
