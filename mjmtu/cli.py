@@ -254,8 +254,6 @@ def cmd_fit(args) -> int:
 
         check_budget(args.uncertainty)
     fig = f"fit.{args.format}"
-    if args.ce_profile == "informed" and args.uncertainty is not None:
-        raise InputError("--uncertainty perturbs the fixed CE profile's fit; use it with --ce-profile fixed")
     with output_set(args.out, command="fit", force=args.force, expected=("fit.json", "fitted.xml", fig),
                     inputs=_inputs(args)) as tmp:
         result = fit_morphology(prob, settings=settings)
@@ -312,7 +310,8 @@ def _fit_uncertainty(args, m, stride, strain, out: Path) -> None:
     from .uncertainty import UncertaintyInputs, check_budget, run_uncertainty
 
     check_budget(args.uncertainty)
-    inp = UncertaintyInputs(stride, strain, to_xml(m), tuple(parse_stiffness("0:250:25")), swing=args.swing)
+    inp = UncertaintyInputs(stride, strain, to_xml(m), tuple(parse_stiffness("0:250:25")), swing=args.swing,
+                            ce_profile=args.ce_profile)
     jobs = args.jobs if args.jobs is not None else default_jobs()
     chunks = 4 * jobs if jobs > 1 else 1  # several a worker: their costs differ
     with open_engine(jobs) as engine, Progress(chunks, "uncertainty: chunks", "quiet" if args.quiet else "auto") as bar:

@@ -564,7 +564,7 @@ def uncertainty_markdown(unc: dict) -> list[str]:
     L = []
     for trial, u in unc.items():
         iv = u["intervals"]
-        L.append(f"**{trial}** ({u['evaluations']} evaluations, {u['method']}):")
+        L.append(f"**{trial}** ({u['evaluations']} evaluations, {u['method']}; the {u['ce_profile']} CE profile's fit):")
         L.append(f"- K_SEE {iv['k_see_n_per_mm']['p50']:.0f} N/mm, 5–95 % {iv['k_see_n_per_mm']['p5']:.0f}–"
                  f"{iv['k_see_n_per_mm']['p95']:.0f}; k_opt {iv['k_opt_Nm_per_rad']['p50']:g} N·m/rad, 5–95 % "
                  f"{iv['k_opt_Nm_per_rad']['p5']:g}–{iv['k_opt_Nm_per_rad']['p95']:g}; change at k_opt "
@@ -661,8 +661,9 @@ def _savefig(fig, path: Path, fmt: str, atomic_target) -> Path:
 
 
 def trial_uncertainty_inputs(trial: str, stiffness: Sequence[float], metabolic: str = "minetti_alexander1997",
-                             swing: str = "passive"):
-    """The :class:`mjmtu.uncertainty.UncertaintyInputs` of one trial, as :func:`run_trial` fits it."""
+                             swing: str = "passive", ce_profile: str = "informed"):
+    """The :class:`mjmtu.uncertainty.UncertaintyInputs` of one trial, as :func:`run_trial` fits it under
+    ``ce_profile`` (the option whose tendon population.csv reports)."""
     from .data import synthetic_soleus_strain
     from .model import load_model, to_xml
     from .profile_timing import align_profile_to_stride
@@ -670,7 +671,7 @@ def trial_uncertainty_inputs(trial: str, stiffness: Sequence[float], metabolic: 
 
     stride = load_moore2015_trial(trial)
     return UncertaintyInputs(stride, align_profile_to_stride(synthetic_soleus_strain(), stride), to_xml(load_model()),
-                             tuple(float(x) for x in stiffness), metabolic, swing)
+                             tuple(float(x) for x in stiffness), metabolic, swing, ce_profile)
 
 
 def study_command(trials: Sequence[TrialInfo], stiffness: Sequence[float], out: Path, *, jobs: int = 1,
@@ -706,7 +707,7 @@ def study_command(trials: Sequence[TrialInfo], stiffness: Sequence[float], out: 
             chunks = 4 * engine.workers if engine.executor else 1  # several a worker: their costs differ
             with Progress(len(trials) * chunks, "uncertainty: chunks", mode) as bar:
                 for t in trials:
-                    inp = trial_uncertainty_inputs(t.trial, stiffness, metabolic, swing)
+                    inp = trial_uncertainty_inputs(t.trial, stiffness, metabolic, swing, ce_profile)
                     unc[t.trial] = run_uncertainty(inp, uncertainty, engine.executor, chunks, progress=bar.update)
                     if engine.executor is None:
                         bar.update(1)

@@ -46,12 +46,18 @@ class ProfileStride:
     problem: FitProblem
     basis: np.ndarray
     label: str = ""
+    #: added to the informed family's knot values (L_CE0, one per knot), e.g. an uncertainty factor's
+    #: perturbation of the knots the family does not fit; None: the family as it is
+    knot_offset: np.ndarray | None = None
 
     def with_profile(self, profile: InformedProfileParameters | None) -> FitProblem:
         """The fit problem with the informed profile ``profile`` (None: the fixed curve)."""
         if profile is None:
             return self.problem
-        return replace(self.problem, l_ce_norm=self.basis @ informed_knot_values(profile.l_stance, profile.l_peak))
+        values = informed_knot_values(profile.l_stance, profile.l_peak)
+        if self.knot_offset is not None:
+            values = values + self.knot_offset
+        return replace(self.problem, l_ce_norm=self.basis @ values)
 
     def stance(self) -> np.ndarray:
         """True before the data's toe-off (all points when it is unknown)."""

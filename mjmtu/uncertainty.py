@@ -33,7 +33,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from .ce_profiles import KNOT_PERCENT
+from .ce_profiles import CE_PROFILE_OPTIONS, KNOT_PERCENT
 from .data import StrainProfile, StrideData, synthetic_soleus_strain
 from .errors import InputError
 from .profile_timing import profile_landmark, profile_push_off_end, warp_percent
@@ -190,10 +190,19 @@ class UncertaintyInputs:
     stiffness: tuple[float, ...]
     metabolic: str = "minetti_alexander1997"
     swing: str = "passive"
+    #: the CE profile option whose fit is perturbed (mjmtu.ce_profiles.CE_PROFILE_OPTIONS): "fixed" fits
+    #: the tendon to the perturbed profile; "informed" also fits the family's two parameters, the factor
+    #: then moving the family's knots (its fitted l_stance and l_peak included) from where the fit puts them
+    ce_profile: str = "fixed"
+
+    def __post_init__(self) -> None:
+        if self.ce_profile not in CE_PROFILE_OPTIONS:
+            raise InputError(f"UncertaintyInputs.ce_profile must be one of {', '.join(CE_PROFILE_OPTIONS)}, "
+                             f"got {self.ce_profile!r}")
 
 
 def evaluate_factors(inp: UncertaintyInputs, row: np.ndarray) -> tuple[float, ...]:
-    """Fit + inverse sweep + sweet spot at one factor row; returns :data:`OUTPUTS`."""
+    """Fit (under ``inp.ce_profile``) + inverse sweep + sweet spot at one factor row; returns :data:`OUTPUTS`."""
     from .clutch import clutch_from_stride
     from .exo import inverse_solution, stride_outcomes
     from .fit import fit_morphology, fit_problem
@@ -201,6 +210,7 @@ def evaluate_factors(inp: UncertaintyInputs, row: np.ndarray) -> tuple[float, ..
     from .profile_timing import align_profile_to_stride
     from .sweep import stride_kinematics
     from .sweet_spot import optimal_stiffness
+    from .tendon_fit import fit_tendon, informed_starts, profile_stride_from
 
     n_knots = len(PROFILE_KNOTS_PERCENT)
     deltas = np.asarray(row[:n_knots], dtype=float)
@@ -217,13 +227,18 @@ def evaluate_factors(inp: UncertaintyInputs, row: np.ndarray) -> tuple[float, ..
 
         landmark = profile_landmark(strain)[0]
         strain = align_profile_to_stride(strain, inp.stride, toe_off_percent=landmark + timing)
-    fit = fit_morphology(fit_problem(m, inp.stride, strain, swing_treatment=inp.swing))
-    fitted = with_overrides(m, muscle=fit.params, exo_stiffness=0.0)
+    problem = fit_problem(m, inp.stride, strain, swing_treatment=inp.swing)
+    params = fit_morphology(problem).params
+    if inp.ce_profile == "informed":  # as the study fits it: from the fixed profile's fit
+        offset = np.append(deltas, np.zeros(len(KNOT_PERCENT) - deltas.size))  # the swing knot not moved
+        ps = replace(profile_stride_from(problem, strain), knot_offset=offset)
+        params = fit_tendon([ps], "informed", starts=informed_starts(params.l_mtu0, params.k_see)).params
+    fitted = with_overrides(m, muscle=params, exo_stiffness=0.0)
     k = np.asarray(inp.stiffness, dtype=float)
     kin = stride_kinematics(fitted, inp.stride, clutch_from_stride(inp.stride))
     inv = inverse_solution(None, kin, k)
     spot = optimal_stiffness(k, stride_outcomes(kin, inv, inp.metabolic))
-    return (fit.params.k_see / 1e3, fit.params.l_mtu0, spot["k_opt_Nm_per_rad"], spot["metabolic_change_pct"])
+    return (params.k_see / 1e3, params.l_mtu0, spot["k_opt_Nm_per_rad"], spot["metabolic_change_pct"])
 
 
 def evaluate_rows(inp: UncertaintyInputs, rows: np.ndarray) -> np.ndarray:
@@ -248,7 +263,7 @@ def analyze(X: np.ndarray, Y: np.ndarray) -> dict:
     for name in ("k_see_n_per_mm", "k_opt_Nm_per_rad"):
         y = Y[:, OUTPUTS.index(name)]
         res = morris.analyze(salib_problem(), X, y, num_levels=NUM_LEVELS, seed=SEED, num_resamples=200)
-        names = list(res["names"])  # the groups, as SALib orders them
+        names = [str(x) for x in res["names"]]  # the groups, as SALib orders them
         ranked = sorted(range(len(names)), key=lambda i: (-float(res["mu_star"][i]), i))
         out["sensitivity"][name] = [
             {"factor": names[i], "mu_star": _finite(res["mu_star"][i]),
@@ -279,4 +294,4 @@ def run_uncertainty(inp: UncertaintyInputs, n: int, executor=None, chunks: int =
             if progress:
                 progress(1)
         Y = np.vstack([parts[i] for i in range(len(pieces))])
-    return analyze(X, Y)
+    return {"ce_profile": inp.ce_profile, **analyze(X, Y)}

@@ -85,13 +85,12 @@ def test_fit_command_with_the_informed_profile(tmp_path, capsys):
     fixed = json.loads((tmp_path / "fx" / "fit.json").read_text())
     assert "ce_profile" not in fixed and record["rmse_nm"] < fixed["rmse_nm"]
     assert "informed CE profile" in record["strain"]
-    # a measured profile is used as it is; the uncertainty factors are the fixed profile's
+    # a measured profile is used as it is
     csv = tmp_path / "strain.csv"
     csv.write_text("percent_stride,l_ce_norm\n" + "".join(f"{p},{0.85 + 0.02 * np.sin(p / 16)}\n" for p in range(0, 100, 5)))
     assert main(["fit", "--ce-profile", "informed", "--strain", str(csv), "--out", str(tmp_path / "bad")]) == 2
     assert "--ce-profile fixed" in capsys.readouterr().err
-    assert main(["fit", "--ce-profile", "informed", "--uncertainty", "12", "--out", str(tmp_path / "bad2")]) == 2
-    assert not (tmp_path / "bad").exists() and not (tmp_path / "bad2").exists()
+    assert not (tmp_path / "bad").exists()
 
 
 def test_holding_k_see_profiles_the_objective(strides):

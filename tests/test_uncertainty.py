@@ -124,3 +124,19 @@ def test_a_model_without_the_insertion_site_is_an_input_error():
     xml = to_xml(load_model()).replace('"calcaneus"', '"heel_point"')
     with pytest.raises(InputError, match="calcaneus"):
         insertion_model(xml, load_moore2015(1.2), -0.01)
+
+
+def test_the_informed_option_perturbs_the_informed_fit():
+    """ce_profile="informed": at the model's own factors the evaluation is the informed fit of
+    `mjmtu fit --ce-profile informed` (README: 209.1 N/mm), and the knot factor reaches the informed fit:
+    the push-off knots, which the family does not fit, moved by +0.02 give 193.0 N/mm (measured)."""
+    stride = load_moore2015(1.2)
+    inp = UncertaintyInputs(stride, synthetic_soleus_strain(), to_xml(load_model()), K, ce_profile="informed")
+    plain = np.array([0.0] * 7 + [0.0, -0.01, 0.0, 1.0])
+    k_see = evaluate_factors(inp, plain)[0]
+    assert k_see == pytest.approx(209.1, abs=0.1)
+    shape = plain.copy()
+    shape[5:7] = 0.02  # the push-off knots (60, 70 %), which the family does not fit
+    assert abs(evaluate_factors(inp, shape)[0] - k_see) > 5.0
+    with pytest.raises(InputError, match="ce_profile"):
+        UncertaintyInputs(stride, synthetic_soleus_strain(), to_xml(load_model()), K, ce_profile="measured")
