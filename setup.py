@@ -2,7 +2,8 @@
 
 Two libraries, from one copy of the physics (mjmtu/native/curves.c and fiber_step.c, compiled as one unit
 by core.c, are in both):
-- ``mjmtu/native/_mtu_callbacks``: callbacks.c + playback.c, loaded by mjmtu.native with ctypes;
+- ``mjmtu/native/_mtu_callbacks``: callbacks.c + playback.c (one unit with the core: library.c), loaded
+  by mjmtu.native with ctypes;
 - ``mjmtu/native/_hill_mtu_plugin``: plugin.c, the actuator plugin ``mjmtu.hill_mtu``, loaded by
   MuJoCo (``mj_loadPluginLibrary``, done by ``import mjmtu``). It calls ``mjp_registerPlugin`` when
   loaded, so it links against the libmujoco of the mujoco wheel (its soname, libmujoco.so.X.Y.Z: in a
@@ -33,7 +34,10 @@ _NATIVE = os.path.join("mjmtu", "native")
 #: (core.c includes curves.c and fiber_step.c, so the curves inline into the CE step)
 CORE_SOURCES = [os.path.join(_NATIVE, "core.c")]
 CORE_DEPENDS = [os.path.join(_NATIVE, f) for f in ("mtu_core.h", "curves.c", "fiber_step.c")]
-CALLBACK_SOURCES = CORE_SOURCES + [os.path.join(_NATIVE, f) for f in ("callbacks.c", "playback.c")]
+#: the callback library as one unit (library.c includes core.c, callbacks.c and playback.c, so the CE
+#: step inlines into the callbacks)
+CALLBACK_SOURCES = [os.path.join(_NATIVE, "library.c")]
+CALLBACK_DEPENDS = CORE_DEPENDS + [os.path.join(_NATIVE, f) for f in ("core.c", "callbacks.c", "playback.c")]
 PLUGIN_SOURCES = CORE_SOURCES + [os.path.join(_NATIVE, "plugin.c")]
 PLUGIN_EXTENSION = "mjmtu.native._hill_mtu_plugin"
 
@@ -99,7 +103,7 @@ setup(
         Extension(
             "mjmtu.native._mtu_callbacks",
             sources=CALLBACK_SOURCES,
-            depends=CORE_DEPENDS,
+            depends=CALLBACK_DEPENDS,
             libraries=[] if os.name == "nt" else ["m"],
         ),
         Extension(

@@ -73,11 +73,21 @@ def python_bias(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
     return -float(tendon_force(p, _mtu_length(m, d, i) - l_ce))
 
 
+#: (data, actuator) of the muscle whose CE length the running loop prescribes (strain mode), or None:
+#: the Python copy of callbacks.c's marker (see :class:`prescribed_fiber`)
+_prescribed: tuple | None = None
+
+
 def python_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
     """Dyn callback: dL_CE/dt (m/s) of the implicit CE step to the end of this time step, by the
     scheme in dynprm[5]: 0 the backward-Euler solve, 1 its linearly implicit (one Newton step) form,
-    with the curve readings of dynprm[6] (S2) and dynprm[7] (S3). Any other value raises InputError."""
+    with the curve readings of dynprm[6] (S2) and dynprm[7] (S3). Any other value raises InputError.
+    0 for a muscle whose CE length the loop prescribes (:class:`prescribed_fiber`): the loop sets it
+    before the next step, so its CE step would be thrown away."""
     p, scheme = _parameters(m, i)
+    marked = _prescribed
+    if marked is not None and marked[0] is d and marked[1] == i:
+        return 0.0
     dt = float(m.opt.timestep)
     l_ce = float(d.act[m.actuator_actadr[i]])
     tendon = m.actuator_trnid[i, 0]
@@ -87,6 +97,30 @@ def python_dyn(m: mujoco.MjModel, d: mujoco.MjData, i: int) -> float:
     else:
         l_new = _linearly_implicit_euler_step(p, l_ce, l_mtu_next, float(d.ctrl[i]), dt)
     return (l_new - l_ce) / dt
+
+
+class prescribed_fiber:  # noqa: N801 (used as a function: ``with prescribed_fiber(data, i, "native"):``)
+    """Within the block, actuator ``actuator`` of ``data`` is a muscle whose CE length the caller sets
+    before every step (strain mode): the dyn callback of ``implementation`` ("python" or "native")
+    returns 0 for it instead of a CE step that the next prescribed length overwrites (an unknown
+    scheme or reading code still fails: InputError in Python, NaN in C). The C playback marks it so
+    itself (playback.c); the Python loop uses this. The mark is per thread in C, as the callbacks run
+    in the thread that steps."""
+
+    def __init__(self, data: mujoco.MjData, actuator: int, implementation: str) -> None:
+        self._mark, self._native = (data, int(actuator)), implementation == "native"
+
+    def __enter__(self) -> None:
+        global _prescribed
+        _prescribed = self._mark
+        if self._native:
+            native.prescribe_fiber(*self._mark)
+
+    def __exit__(self, *exc_info) -> None:
+        global _prescribed
+        _prescribed = None
+        if self._native:
+            native.prescribe_fiber(None, -1)
 
 
 _default: str | None = None

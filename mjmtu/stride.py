@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import enum
+from contextlib import nullcontext
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Callable
@@ -30,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import native
-from .actuator import default_implementation, installed_callbacks
+from .actuator import default_implementation, installed_callbacks, prescribed_fiber
 from .clutch import ClutchTiming, clutch_from_stride
 from .data import StrainProfile, StrideData, load_moore2015, synthetic_soleus_strain
 from .activation_dynamics import (
@@ -278,26 +279,29 @@ def run_stride(
                                  else l_mtu0 - tendon_length_scalar(p, float(f_target[0])))
             records = np.empty((len(PLAYBACK_RECORDS), n))
             rec = dict(zip(PLAYBACK_RECORDS, records))
-            for k in range(n):
-                data.qpos[qa] = q[k]
-                data.qvel[da] = qd[k]
-                if exo_stiffness is not None:
-                    model.tendon_stiffness[m.exo_tendon_id] = exo_stiffness[k]
-                if l_ce_prescribed is not None:
-                    data.act[adr] = l_ce_prescribed[k]
-                    data.ctrl[aid] = 0.0
-                elif a_in is not None:
-                    data.ctrl[aid] = a_in[k]
-                else:
-                    data.ctrl[aid], clipped[k] = _track_activation(m, model, data, f_target[min(k + 1, n - 1)], dt)
-                rec["l_ce"][k] = data.act[adr]
-                rec["ctrl"][k] = data.ctrl[aid]
-                mujoco.mj_step(model, data)
-                rec["l_mtu"][k] = data.ten_length[ten]
-                rec["arm"][k] = moment_arm(m, data)
-                rec["v_ce"][k] = -data.act_dot[adr]
-                rec["force"][k] = -data.actuator_force[aid]
-                rec["moment_exo"][k] = -data.qfrc_spring[da]
+            # strain mode sets L_CE before every step: the dyn callback skips its CE step (as the C loop)
+            prescribed = prescribed_fiber(data, aid, callbacks) if l_ce_prescribed is not None else nullcontext()
+            with prescribed:
+                for k in range(n):
+                    data.qpos[qa] = q[k]
+                    data.qvel[da] = qd[k]
+                    if exo_stiffness is not None:
+                        model.tendon_stiffness[m.exo_tendon_id] = exo_stiffness[k]
+                    if l_ce_prescribed is not None:
+                        data.act[adr] = l_ce_prescribed[k]
+                        data.ctrl[aid] = 0.0
+                    elif a_in is not None:
+                        data.ctrl[aid] = a_in[k]
+                    else:
+                        data.ctrl[aid], clipped[k] = _track_activation(m, model, data, f_target[min(k + 1, n - 1)], dt)
+                    rec["l_ce"][k] = data.act[adr]
+                    rec["ctrl"][k] = data.ctrl[aid]
+                    mujoco.mj_step(model, data)
+                    rec["l_mtu"][k] = data.ten_length[ten]
+                    rec["arm"][k] = moment_arm(m, data)
+                    rec["v_ce"][k] = -data.act_dot[adr]
+                    rec["force"][k] = -data.actuator_force[aid]
+                    rec["moment_exo"][k] = -data.qfrc_spring[da]
             np.subtract(rec["l_mtu"], rec["l_ce"], out=rec["l_see"])
             np.multiply(rec["force"], rec["arm"], out=rec["moment_muscle"])
             nonfinite_step = _first_nonfinite_step(records)

@@ -78,6 +78,7 @@ _REQUIRED_SYMBOLS = (
     "mjmtu_act_gain", "mjmtu_act_bias", "mjmtu_act_dyn", "mjmtu_play_stride", "mjmtu_playback_size",
     "mjmtu_playback_records",
     "mjmtu_fiber_length_backward_euler", "mjmtu_fiber_length_step", "mjmtu_dynprm_size",
+    "mjmtu_prescribe_fiber",
 )
 #: dynprm values per muscle the library reads (mjmtu.actuator_params.DYNPRM_LAYOUT: the five Hill
 #: parameters, the scheme, the S2 and S3 readings)
@@ -127,6 +128,7 @@ _START_GIVEN = 3
 #: L_CE (m) and ctrl before the step; MTU length (m), moment arm (m), CE velocity -act_dot (m/s,
 #: shortening positive), MTU tension -actuator_force (N), SEE length L_MTU - L_CE (m), muscle moment
 #: force·arm (N·m) and exo moment -qfrc_spring (N·m), both plantarflexor positive, from the step
+#: (in strain mode the CE length is prescribed, not stepped: v_ce is -0)
 PLAYBACK_RECORDS = ("l_ce", "ctrl", "l_mtu", "arm", "v_ce", "force", "l_see", "moment_muscle", "moment_exo")
 
 
@@ -201,6 +203,7 @@ def _open() -> ctypes.CDLL:
             f"mjmtu native library at {path} reads {int(lib.mjmtu_dynprm_size())} dynprm values per muscle, "
             f"this mjmtu writes {DYNPRM_SIZE} (F_max L_CE0 L_SEE0 K_SEE Vmax scheme S2 S3); {_BUILD_HINT}"
         )
+    lib.mjmtu_prescribe_fiber.restype, lib.mjmtu_prescribe_fiber.argtypes = None, (ctypes.c_void_p, ctypes.c_int)
     lib.mjmtu_play_stride.restype = ctypes.c_int
     lib.mjmtu_play_stride.argtypes = (ctypes.c_void_p, ctypes.c_void_p, ctypes.POINTER(_Playback))
     for name in ("mjmtu_fiber_length_backward_euler", "mjmtu_fiber_length_step"):
@@ -480,6 +483,15 @@ def play_stride(
     if played != n:
         raise RuntimeError(f"mjmtu_play_stride refused the playback (returned {played})")
     return Playback(records, clipped.view(bool), int(pb.nonfinite_step))
+
+
+def prescribe_fiber(data: mujoco.MjData | None, actuator: int) -> None:
+    """Mark actuator ``actuator`` of ``data`` as a muscle whose CE length the caller prescribes before
+    every step (None: no muscle), in this thread: the native dyn callback then returns 0 for it (NaN
+    for an unknown scheme or reading code) instead of its CE step. :func:`play_stride` marks its
+    muscle so in strain mode; the Python loop uses :class:`mjmtu.actuator.prescribed_fiber`."""
+    fn = _open().mjmtu_prescribe_fiber
+    fn(None if data is None else data._address, int(actuator))
 
 
 def play_bare(m, q, qd, activation=None, *, data: mujoco.MjData | None = None) -> Playback:

@@ -4,7 +4,8 @@
  *   mjmtu_act_gain: 0 (the whole force is in the bias; F_SEE is not affine in activation);
  *   mjmtu_act_bias: -F_SEE(L_MTU - L_CE), N (tension is negative in MuJoCo);
  *   mjmtu_act_dyn:  (L_CE_new - L_CE)/dt, m/s, where L_CE_new is the CE step (fiber_step.c) against
- *                   the MTU length predicted for the end of the step.
+ *                   the MTU length predicted for the end of the step; 0 for the muscle whose CE
+ *                   length a playback prescribes (strain mode, mjmtu_prescribe_fiber).
  *
  * Per actuator id (the layout of mjmtu/actuator_params.py): dynprm[0..4] = F_max, L_CE0, L_SEE0,
  * K_SEE, Vmax_per_L_CE0 (N, m, m, N/m, 1/s), dynprm[5] = the CE integration scheme (0 backward Euler,
@@ -13,7 +14,8 @@
  * act[actadr] = L_CE (m); ctrl[id] = activation (raw, unclamped); trnid[2*id] = the MTU tendon.
  * Every actuator in that form is a muscle with its own parameters: the callbacks work per actuator id.
  *
- * This file and playback.c, curves.c, fiber_step.c make the ctypes library mjmtu.native loads; it is
+ * This file and playback.c, curves.c, fiber_step.c make the ctypes library mjmtu.native loads, compiled
+ * as one unit (library.c) so that the CE step inlines into the dyn callback; it is
  * not linked against libmujoco (the playback gets MuJoCo's entry points by address).
  * It must be compiled without -ffast-math and without floating-point contraction (setup.py's flags)
  * so that it reproduces the Python reference to rounding.
@@ -30,14 +32,42 @@ MJMTU_EXPORT mjtNum mjmtu_act_gain(const mjModel* m, const mjData* d, int id) {
   return 0.0;
 }
 
+/* The SEE force needs F_max, L_SEE0 and K_SEE only: read those three (tendon_force's operations,
+ * tendon_force_length(L_SEE - L_SEE0, F_max, K_SEE)), not the whole record with its reading codes,
+ * which are the dyn callback's to check. */
 MJMTU_EXPORT mjtNum mjmtu_act_bias(const mjModel* m, const mjData* d, int id) {
-  mtu_params p = params_of(m, id);
+  const mjtNum* prm = m->actuator_dynprm + (size_t)id * mjNDYN;
   double l_ce = d->act[m->actuator_actadr[id]];
   double l_mtu = d->ten_length[m->actuator_trnid[2 * id]];
-  return -tendon_force(&p, l_mtu - l_ce);
+  return -tendon_force_length((l_mtu - l_ce) - prm[2], prm[0], prm[3]);
+}
+
+/* The muscle whose CE length a playback prescribes (strain mode: the playback sets act before every
+ * step, so the CE step MuJoCo would integrate is thrown away), per thread, as the callbacks run in
+ * the thread that steps: set by mjmtu_prescribe_fiber (the C playback, or the Python loop through
+ * mjmtu.actuator.prescribed_fiber; python_dyn reads its own copy of the same marker). */
+static MJMTU_THREAD_LOCAL const mjData* prescribed_data = NULL;
+static MJMTU_THREAD_LOCAL int prescribed_actuator = -1;
+
+/* Mark actuator `actuator` of `d` as prescribed (d NULL: none) in this thread; returns nothing. */
+MJMTU_EXPORT void mjmtu_prescribe_fiber(const mjData* d, int actuator) {
+  prescribed_data = d;
+  prescribed_actuator = d ? actuator : -1;
+}
+
+/* act_dot of a prescribed fiber: 0 (MuJoCo's Euler update leaves act alone until the playback sets
+ * it again), NaN where the CE step would be NaN for an unknown scheme or reading code, so that such a
+ * muscle still stops the stride (SimulationError) as it does with the step computed. */
+static double prescribed_dyn(const mjModel* m, int id) {
+  const mjtNum* prm = m->actuator_dynprm + (size_t)id * mjNDYN;
+  mtu_params p = params_from(prm);
+  return p.readings_valid && scheme_of(prm[5]) != MJMTU_UNKNOWN_SCHEME ? 0.0 : NAN;
 }
 
 MJMTU_EXPORT mjtNum mjmtu_act_dyn(const mjModel* m, const mjData* d, int id) {
+  if (d == prescribed_data && id == prescribed_actuator) {
+    return prescribed_dyn(m, id);
+  }
   mtu_params p = params_of(m, id);
   double dt = m->opt.timestep;
   double l_ce = d->act[m->actuator_actadr[id]];

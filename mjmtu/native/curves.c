@@ -50,9 +50,15 @@ double fv_inverse(double f) {
   return (1.0 - f) / (0.8 + FV_ECCENTRIC_SLOPE * (FV_ECCENTRIC_PLATEAU - f) / g);
 }
 
-/* tendon_force_length_sawicki2016: F(dL) = F_max/Q ln(0.9 + 0.1 exp(K Q dL/F_max)), 0 if dL <= 0 */
+/* tendon_force_length_sawicki2016: F(dL) = F_max/Q ln(0.9 + 0.1 exp(K Q dL/F_max)), 0 if dL <= 0.
+ * A slack (or NaN) stretch returns its 0 before the logaddexp, whose value the Python form computes
+ * and then drops (np.where): the same double, without an exp and a log1p for every slack tendon
+ * (the inactive antagonist's, most steps). */
 double tendon_force_length(double stretch_m, double f_max, double k_see) {
   double dl = stretch_m;
+  if (!(dl > 0.0)) {
+    return 0.0;
+  }
   double x = k_see * TENDON_TOE_Q * (dl > 0.0 ? dl : 0.0) / f_max;
   double f = f_max / TENDON_TOE_Q *
              logaddexp(log(TENDON_TOE_DEPTH), log1p(-TENDON_TOE_DEPTH) + x);

@@ -4,6 +4,10 @@
  * so that it reproduces the Python reference to rounding.
  */
 
+#include <float.h>
+#include <stdint.h>
+#include <string.h>
+
 #include "mtu_core.h"
 
 /* ---- MTU relations (mjmtu/mtu.py) ------------------------------------------------------------ */
@@ -263,11 +267,26 @@ double fiber_length_backward_euler(const mtu_params* p, double l_ce_old, double 
   return result;
 }
 
+/* nextafter(x, 0) for a positive finite x: the double one below, its bit pattern minus one (IEEE
+ * doubles of one sign are ordered as their bit patterns). The libm call costs about as much as the
+ * rest of the antagonist's crossing step, which runs most steps (it rests on L_CE0). Anything else
+ * goes to nextafter itself. */
+static double next_toward_zero(double x) {
+  if (!(x > 0.0 && x <= DBL_MAX)) {
+    return nextafter(x, 0.0);
+  }
+  uint64_t bits;
+  memcpy(&bits, &x, sizeof bits);
+  bits -= 1;
+  memcpy(&x, &bits, sizeof x);
+  return x;
+}
+
 /* mtu._below_l_ce0: the largest double L with L / L_CE0 < 1 (where S3 read as zero below L_CE0 is 0) */
 static double below_l_ce0(const mtu_params* p) {
-  double edge = nextafter(p->l_ce0, 0.0);
+  double edge = next_toward_zero(p->l_ce0);
   while (!(edge / p->l_ce0 < 1.0)) {
-    edge = nextafter(edge, 0.0);
+    edge = next_toward_zero(edge);
   }
   return edge;
 }

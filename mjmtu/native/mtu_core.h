@@ -14,8 +14,10 @@
 
 #if defined(_WIN32)
 #define MJMTU_EXPORT __declspec(dllexport)
+#define MJMTU_THREAD_LOCAL __declspec(thread)
 #else
 #define MJMTU_EXPORT __attribute__((visibility("default")))
+#define MJMTU_THREAD_LOCAL __thread
 #endif
 
 /* ---- constants of mjmtu/curves.py ------------------------------------------------------------ */
@@ -99,6 +101,9 @@ double fl_passive(const mtu_params* p, double l_norm);
 double fv_inverse(double f);
 double fv_curve(double v);
 double tendon_force_length(double stretch_m, double f_max, double k_see);
+
+/* ---- callbacks.c ---- */
+MJMTU_EXPORT void mjmtu_prescribe_fiber(const mjData* d, int actuator);
 
 /* ---- fiber_step.c (mjmtu/mtu.py) ---- */
 double tendon_force(const mtu_params* p, double l_see);

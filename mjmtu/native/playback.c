@@ -23,7 +23,8 @@ enum {
   MJMTU_REC_CTRL,          /* ctrl before the step: activation */
   MJMTU_REC_L_MTU,         /* ten_length[mtu_tendon], m */
   MJMTU_REC_ARM,           /* moment arm dL_MTU/dq, m */
-  MJMTU_REC_V_CE,          /* -act_dot: CE velocity of the step, m/s, shortening positive */
+  MJMTU_REC_V_CE,          /* -act_dot: CE velocity of the step, m/s, shortening positive (-0 in
+                              strain mode, where the CE length is prescribed, not stepped) */
   MJMTU_REC_FORCE,         /* -actuator_force: MTU tension, N */
   MJMTU_REC_L_SEE,         /* L_MTU - L_CE, m */
   MJMTU_REC_MOMENT_MUSCLE, /* force * moment arm, N m, plantarflexor positive */
@@ -119,7 +120,9 @@ static int all_finite(double a, double b, double c) {
  * and TENDON put the ankle at q[0], let mj_fwdPosition compute the MTU length there, and set act to
  * the initial CE length. Then for k = 0..n-1: prescribe the ankle (qpos, qvel), set the clutch's exo
  * stiffness (this writes into the model: give it a private copy), set the muscle input by mode,
- * record act and ctrl, mj_step, record the results. The callbacks are whatever is installed in
+ * record act and ctrl, mj_step, record the results. In strain mode the muscle is marked prescribed
+ * (mjmtu_prescribe_fiber) for the loop: its dyn callback returns 0 instead of a CE step that the next
+ * step's prescribed act would overwrite. The callbacks are whatever is installed in
  * MuJoCo (mjmtu's native ones, or none for a bare benchmark run). Returns n; -1 for an invalid mode
  * or start or a missing entry point or array; -2 when make_data failed. */
 MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
@@ -155,6 +158,10 @@ MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
     }
   }
   pb->nonfinite_step = -1;
+  if (pb->mode == MJMTU_STRAIN) {
+    /* act is set before every step: the dyn callback skips the muscle's CE step (act_dot 0) */
+    mjmtu_prescribe_fiber(d, pb->actuator);
+  }
   for (int k = 0; k < n; k++) {
     d->qpos[pb->qpos_adr] = pb->q[k];
     d->qvel[pb->dof_adr] = pb->qd[k];
@@ -192,6 +199,9 @@ MJMTU_EXPORT int mjmtu_play_stride(mjModel* m, mjData* d, mjmtu_playback* pb) {
     if (pb->nonfinite_step < 0 && !all_finite(l_ce, v_ce, force)) {
       pb->nonfinite_step = k;
     }
+  }
+  if (pb->mode == MJMTU_STRAIN) {
+    mjmtu_prescribe_fiber(NULL, -1);
   }
   if (own) {
     pb->delete_data(own);
