@@ -192,6 +192,16 @@ def _chunks(items: Sequence, n: int) -> list[Sequence]:
     return [items[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
 
 
+def _dealt_chunks(n_items: int, n: int) -> list[list[int]]:
+    """Indices 0..n_items-1 dealt round-robin into n nearly equal pieces (piece c holds c, c + n,
+    c + 2n, ...; no empty ones). Neighbouring tasks of a batch are often alike in cost (a morphology
+    scan's strides with a taut passive swing come together, and cost twice the others): consecutive
+    pieces would leave one worker on the costly ones while the other has finished; dealt pieces cost
+    about the same, so the workers finish together."""
+    n = max(1, min(n, n_items))
+    return [list(range(c, n_items, n)) for c in range(n)]
+
+
 def check_process_executor(executor: object) -> None:
     """Refuse thread pools: MuJoCo's actuator callbacks are global to a process, so two strides in one
     process cannot install them at once."""
@@ -347,7 +357,9 @@ def run_batch(
     in this process; any process-based Executor is used as given (and not shut down). Tasks are sent in
     chunks (``chunks_per_worker`` per worker) so that inter-process traffic stays small against a
     millisecond stride, while several chunks a worker let a worker that another process slows down
-    take fewer of them. The tasks' parameters are checked here, once; each worker compiles the model
+    take fewer of them; the tasks are dealt into the chunks round-robin (:func:`_dealt_chunks`), so
+    that chunks cost about the same when neighbouring tasks are alike, and the results come back in
+    task order. The tasks' parameters are checked here, once; each worker compiles the model
     and unpickles the stride once and sends a chunk's results back packed in one array
     (:func:`_pack`). The results equal ``run_stride(with_overrides(m, ...), ...)`` bit for bit.
     """
@@ -380,13 +392,18 @@ def run_batch(
     pool = default_executor(len(tasks)) if own else executor
     try:
         workers = getattr(pool, "_max_workers", None) or os.cpu_count() or 1
-        pieces = _chunks(tasks, workers * chunks_per_worker)
+        pieces = _dealt_chunks(len(tasks), workers * chunks_per_worker)
         xml = to_xml(m)
         blob = pickle.dumps(stride, protocol=pickle.HIGHEST_PROTOCOL)  # once, not once a chunk
-        futures = [pool.submit(_run_chunk, xml, blob, piece, callbacks, True, m.path) for piece in pieces]
+        futures = [pool.submit(_run_chunk, xml, blob, [tasks[i] for i in piece], callbacks, True, m.path)
+                   for piece in pieces]
         cached = {"time_s": t, "percent_stride": stride.playback_percent(m.timestep), "ankle_angle_rad": q,
                   "moment_net_nm": moment_net}
-        return [r for f in futures for r in _unpack(f.result(), cached)]
+        results: list[StrideResult | None] = [None] * len(tasks)
+        for piece, f in zip(pieces, futures):
+            for i, r in zip(piece, _unpack(f.result(), cached)):
+                results[i] = r
+        return results
     finally:
         if own:
             pool.shutdown()

@@ -312,8 +312,8 @@ def run_stride(
     if mode is DrivingMode.STRAIN:
         v_ce = -p.l_ce0 * l_norm_rate * 100.0 / stride.duration_s
         if swing is not None:
-            _hold_passive_in_swing(p, out, swing)
-            v_ce[swing] = -np.gradient(out["l_ce"], t)[swing]
+            _hold_passive_in_swing(p, out, swing, stride, dt)
+            v_ce[swing] = -_swing_gradient(stride, dt, out["l_ce"], t, swing)
         solved = activation_from_force(p, out["force"], out["l_ce"], v_ce)
         act, infeasible = solved.activation, solved.infeasible
     else:
@@ -348,14 +348,18 @@ def run_stride(
     )
 
 
-def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray) -> None:
+def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray, stride: StrideData | None = None,
+                           dt: float | None = None) -> None:
     """The passive swing of a strain-mode stride, on its records in place: after toe-off the fibre is
     at the profile where that leaves the tendon slack, and at the passive equilibrium where the profile
     would stretch it (then the force is the tendon's at that length, as the bias callback computes it).
     Applied to the played records, whose MTU lengths are MuJoCo's: prescribing the fibre length before
-    the step would need them before the playback (a position pass per step in Python, 4 ms a stride)."""
+    the step would need them before the playback (a position pass per step in Python, 4 ms a stride).
+    With ``stride`` and ``dt`` the passive lengths are kept for the next stride of the same muscle and
+    MTU lengths (:func:`_swing_passive_length`)."""
     l_mtu = out["l_mtu"][swing]
-    l_passive = l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
+    l_passive = (_swing_passive_length(stride, dt, p, l_mtu) if stride is not None
+                 else _passive_length(p, l_mtu))
     held = l_passive > out["l_ce"][swing]
     if not held.any():
         return
@@ -364,6 +368,55 @@ def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray) -> 
     out["l_see"][idx] = out["l_mtu"][idx] - out["l_ce"][idx]
     out["force"][idx] = tendon_force(p, out["l_see"][idx])
     out["moment_muscle"][idx] = out["force"][idx] * out["arm"][idx]
+
+
+def _passive_length(p, l_mtu: np.ndarray) -> np.ndarray:
+    """The CE length (m) of the inactive MTU at its passive equilibrium, L_MTU - L_SEE(F_pas,eq)."""
+    return l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
+
+
+def _swing_passive_length(stride: StrideData, dt: float, p, l_mtu: np.ndarray) -> np.ndarray:
+    """:func:`_passive_length` of the swing's MTU lengths, kept beside the stride for the last muscle
+    and MTU lengths (by equality: the same inputs give the same doubles). The strides of an exo
+    stiffness sweep or batch share both (the MTU path follows the prescribed ankle alone), and the
+    equilibrium's bisection is most of a strain-mode stride's Python time where the MTU is taut."""
+    key = ("swing passive length", dt)
+    kept = stride._playback_cache.get(key)
+    if kept is not None and kept[0] == p and np.array_equal(kept[1], l_mtu):
+        return kept[2]
+    l_passive = _passive_length(p, l_mtu)
+    l_mtu, l_passive = l_mtu.copy(), l_passive.copy()  # private copies, read-only: the caller keeps its own
+    l_mtu.setflags(write=False)
+    l_passive.setflags(write=False)
+    stride._playback_cache[key] = (p, l_mtu, l_passive)
+    return l_passive
+
+
+def _swing_gradient(stride: StrideData, dt: float, l_ce: np.ndarray, t: np.ndarray, swing: np.ndarray) -> np.ndarray:
+    """``np.gradient(l_ce, t)[swing]``, from the swing's part of the arrays (and the sample before it)
+    when that gives the same doubles: the swing is the stride's tail, where np.gradient's formulas are
+    local (an interior point uses its neighbours, the last point the one before it), as long as the
+    part's spacing is uniform exactly when the whole's is (np.gradient then takes the other formula)."""
+    start = _derived(stride, ("swing gradient start", dt), lambda: _gradient_start(t, swing))
+    if start is None:
+        return np.gradient(l_ce, t)[swing]
+    return np.gradient(l_ce[start:], t[start:])[swing[start:]]
+
+
+def _gradient_start(t: np.ndarray, swing: np.ndarray) -> int | None:
+    """Where :func:`_swing_gradient` may start: the sample before a swing that is the stride's tail,
+    or None (whole arrays) when the swing is not a tail, the part is shorter than 2 samples or its
+    uniformity differs from the whole's."""
+    idx = np.flatnonzero(swing)
+    if idx.size == 0 or idx[-1] != t.size - 1 or idx.size != t.size - idx[0]:
+        return None
+    start = max(int(idx[0]) - 1, 0)
+    if t.size - start < 2:
+        return None
+    whole, part = np.diff(t), np.diff(t[start:])
+    if bool((whole == whole[0]).all()) != bool((part == part[0]).all()):
+        return None
+    return start
 
 
 def _derived(stride: StrideData, key: tuple, make: Callable[[], object]):

@@ -5,7 +5,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
-from mjmtu.batch import StrideTask, _chunks, run_batch
+from mjmtu.batch import StrideTask, _chunks, _dealt_chunks, run_batch
 from mjmtu.errors import InputError
 from mjmtu.mtu import MuscleTendonParameters
 
@@ -66,6 +66,15 @@ def test_chunks_cover_every_task_in_order():
         pieces = _chunks(items, n)
         assert [x for p in pieces for x in p] == items
         assert all(len(p) > 0 for p in pieces)
+
+
+def test_dealt_chunks_cover_every_task_once():
+    for n_items, n in ((11, 1), (11, 2), (11, 3), (11, 4), (11, 11), (11, 20), (1, 3)):
+        pieces = _dealt_chunks(n_items, n)
+        assert sorted(i for p in pieces for i in p) == list(range(n_items))
+        assert all(len(p) > 0 for p in pieces) and len(pieces) == min(n, n_items)
+        assert max(map(len, pieces)) - min(map(len, pieces)) <= 1
+        assert pieces[0][:2] == ([0, n] if n_items > n else [0])
 
 
 def _plain_strides(model, stride, tasks):

@@ -327,3 +327,33 @@ def test_c_loop_on_its_own_data_equals_it_on_a_python_mjdata(need_native, model,
         assert own["l_ce"][0] == 0.035
         with pytest.raises(ValueError, match="not both"):
             native.play_stride(model.model, None, "activation", q, qd, a, **idx, start="isometric", l_ce_initial=0.035)
+
+
+def test_strain_mode_skips_the_prescribed_ce_step(need_native, model, stride):
+    """In strain mode the playback sets L_CE before every step, so the dyn callback returns 0 for that
+    muscle instead of a CE step that would be overwritten (C playback, python_dyn and the native dyn
+    under prescribed_fiber alike); activation mode and an unmarked muscle still step their CE."""
+    t, q, qd, _ = stride.playback(model.timestep)
+    idx = dict(actuator=model.actuator_id, act_adr=model.act_adr, mtu_tendon=model.mtu_tendon_id,
+               qpos_adr=model.qpos_adr, dof_adr=model.dof_adr)
+    l_ce = np.full(t.size, 0.95 * model.muscle.l_ce0)
+    with installed_callbacks("native"):
+        strain = native.play_stride(model.model, None, "strain", q, qd, l_ce, **idx)
+        moving = native.play_stride(model.model, None, "activation", q, qd, np.full(t.size, 0.3), **idx, start="isometric")
+    assert np.all(strain["v_ce"] == 0.0) and np.all(np.isfinite(strain["force"]))
+    assert np.any(moving["v_ce"] != 0.0)
+    data = mujoco.MjData(model.model)
+    mujoco.mj_forward(model.model, data)
+    data.act[model.act_adr] = 0.9 * model.muscle.l_ce0
+    data.ctrl[model.actuator_id] = 0.5
+    free = actuator.python_dyn(model.model, data, model.actuator_id)
+    assert free != 0.0
+    for implementation in ("python", "native"):
+        with actuator.prescribed_fiber(data, model.actuator_id, implementation):
+            assert actuator.python_dyn(model.model, data, model.actuator_id) == 0.0
+            if implementation == "native":
+                dyn = native.native_callbacks()[2]
+                assert dyn(model.model._address, data._address, model.actuator_id) == 0.0
+        assert actuator.python_dyn(model.model, data, model.actuator_id) == free
+    dyn = native.native_callbacks()[2]
+    assert dyn(model.model._address, data._address, model.actuator_id) == free
