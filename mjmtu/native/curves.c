@@ -32,6 +32,11 @@ double fl_passive(const mtu_params* p, double l_norm) {
   if (p->passive_zero_below == 1 && l_norm < 1.0) {
     return 0.0;
   }
+  if (l_norm == 1.0) {
+    /* exp(5.31 * 0) is exactly 1: a fiber resting on L_CE0 (the inactive antagonist, most steps)
+     * needs no exp call for it */
+    return FL_PASSIVE_SCALE * 1.0;
+  }
   return FL_PASSIVE_SCALE * exp(FL_PASSIVE_RATE * (l_norm - 1.0));
 }
 
@@ -43,6 +48,9 @@ double fv_inverse(double f) {
   }
   if (f >= FV_ECCENTRIC_ASYMPTOTE) {
     return -INFINITY;
+  }
+  if (f == 1.0) {
+    return 0.0; /* (1 - 1)/(1 + 1/G) is +0 exactly: the fiber at rest, without two divisions */
   }
   if (f <= 1.0) {
     return (1.0 - f) / (1.0 + f / g);

@@ -123,12 +123,13 @@ static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_ol
   double l_norm = l_ce / p->l_ce0;
   double peak = p->fl_active_peak;
   double fl_pas = fl_passive(p, l_norm); /* 0 below l~ = 1 when S3 is read so: no passive stiffness */
-  double u = (l_norm / peak - 1.0) / FL_ACTIVE_WIDTH;
   /* at a = 0 the capacity a fL_act is 0 whatever fL_act is (the inactive antagonist, every step):
-   * skip its pow and exp. Same result bit for bit: fL_act is in [0, 1] for any L_CE but NaN, and a
-   * NaN L_CE makes the demand NaN, hence r, on either path. */
-  double u_pow = 0.0, fl_act = 1.0;
+   * skip its pow and exp, and the two divisions of u (read only where the capacity is > 0, which
+   * needs a != 0). Same result bit for bit: fL_act is in [0, 1] for any L_CE but NaN, and a NaN
+   * L_CE makes the demand NaN, hence r, on either path. */
+  double u = 0.0, u_pow = 0.0, fl_act = 1.0;
   if (activation != 0.0) {
+    u = (l_norm / peak - 1.0) / FL_ACTIVE_WIDTH;
     u_pow = pow(fabs(u), FL_ACTIVE_EXPONENT);
     fl_act = exp(-u_pow);
   }
