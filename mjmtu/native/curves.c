@@ -49,9 +49,6 @@ double fv_inverse(double f) {
   if (f >= FV_ECCENTRIC_ASYMPTOTE) {
     return -INFINITY;
   }
-  if (f == 1.0) {
-    return 0.0; /* (1 - 1)/(1 + 1/G) is +0 exactly: the fiber at rest, without two divisions */
-  }
   if (f <= 1.0) {
     return (1.0 - f) / (1.0 + f / g);
   }

@@ -144,7 +144,9 @@ static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_ol
   if (capacity <= 0.0 && demand == 0.0) {
     fv = 1.0;
   }
-  double v_norm = fv_inverse(fv);
+  /* fv_inverse(1) is (1 - 1)/(1 + 1/G) = +0 exactly: the fiber at rest (the antagonist on L_CE0)
+   * without its two divisions */
+  double v_norm = fv == 1.0 ? 0.0 : fv_inverse(fv);
   if (v_norm < -1.0) {
     v_norm = -1.0;
   } else if (v_norm > 1.0) {
