@@ -185,13 +185,6 @@ def _unpack(packed: dict, cached: dict[str, np.ndarray]) -> list[StrideResult]:
     return out
 
 
-def _chunks(items: Sequence, n: int) -> list[Sequence]:
-    """Split into n nearly equal consecutive pieces (no empty ones)."""
-    n = max(1, min(n, len(items)))
-    bounds = np.linspace(0, len(items), n + 1).round().astype(int)
-    return [items[a:b] for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-
-
 def _dealt_chunks(n_items: int, n: int) -> list[list[int]]:
     """Indices 0..n_items-1 dealt round-robin into n nearly equal pieces (piece c holds c, c + n,
     c + 2n, ...; no empty ones). Neighbouring tasks of a batch are often alike in cost (a morphology

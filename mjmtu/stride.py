@@ -313,7 +313,7 @@ def run_stride(
         v_ce = -p.l_ce0 * l_norm_rate * 100.0 / stride.duration_s
         if swing is not None:
             _hold_passive_in_swing(p, out, swing, stride, dt)
-            v_ce[swing] = -_swing_gradient(stride, dt, out["l_ce"], t, swing)
+            v_ce[swing] = -np.gradient(out["l_ce"], t)[swing]
         solved = activation_from_force(p, out["force"], out["l_ce"], v_ce)
         act, infeasible = solved.activation, solved.infeasible
     else:
@@ -390,33 +390,6 @@ def _swing_passive_length(stride: StrideData, dt: float, p, l_mtu: np.ndarray) -
     l_passive.setflags(write=False)
     stride._playback_cache[key] = (p, l_mtu, l_passive)
     return l_passive
-
-
-def _swing_gradient(stride: StrideData, dt: float, l_ce: np.ndarray, t: np.ndarray, swing: np.ndarray) -> np.ndarray:
-    """``np.gradient(l_ce, t)[swing]``, from the swing's part of the arrays (and the sample before it)
-    when that gives the same doubles: the swing is the stride's tail, where np.gradient's formulas are
-    local (an interior point uses its neighbours, the last point the one before it), as long as the
-    part's spacing is uniform exactly when the whole's is (np.gradient then takes the other formula)."""
-    start = _derived(stride, ("swing gradient start", dt), lambda: _gradient_start(t, swing))
-    if start is None:
-        return np.gradient(l_ce, t)[swing]
-    return np.gradient(l_ce[start:], t[start:])[swing[start:]]
-
-
-def _gradient_start(t: np.ndarray, swing: np.ndarray) -> int | None:
-    """Where :func:`_swing_gradient` may start: the sample before a swing that is the stride's tail,
-    or None (whole arrays) when the swing is not a tail, the part is shorter than 2 samples or its
-    uniformity differs from the whole's."""
-    idx = np.flatnonzero(swing)
-    if idx.size == 0 or idx[-1] != t.size - 1 or idx.size != t.size - idx[0]:
-        return None
-    start = max(int(idx[0]) - 1, 0)
-    if t.size - start < 2:
-        return None
-    whole, part = np.diff(t), np.diff(t[start:])
-    if bool((whole == whole[0]).all()) != bool((part == part[0]).all()):
-        return None
-    return start
 
 
 def _derived(stride: StrideData, key: tuple, make: Callable[[], object]):

@@ -5,7 +5,7 @@ import concurrent.futures as cf
 import numpy as np
 import pytest
 
-from mjmtu.batch import StrideTask, _chunks, _dealt_chunks, run_batch
+from mjmtu.batch import StrideTask, _dealt_chunks, run_batch
 from mjmtu.errors import InputError
 from mjmtu.mtu import MuscleTendonParameters
 
@@ -58,14 +58,6 @@ def test_any_executor_gives_the_serial_result(model, stride, tasks):
 def test_thread_pools_are_refused(model, stride, tasks):
     with cf.ThreadPoolExecutor(2) as ex, pytest.raises(InputError, match="process-based"):
         run_batch(model, stride, tasks, executor=ex)
-
-
-def test_chunks_cover_every_task_in_order():
-    items = list(range(11))
-    for n in (1, 2, 3, 4, 11, 20):
-        pieces = _chunks(items, n)
-        assert [x for p in pieces for x in p] == items
-        assert all(len(p) > 0 for p in pieces)
 
 
 def test_dealt_chunks_cover_every_task_once():
