@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import copy
 import enum
+from contextlib import nullcontext
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path
 from typing import Callable
@@ -30,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from . import native
-from .actuator import default_implementation, installed_callbacks
+from .actuator import default_implementation, installed_callbacks, prescribed_fiber
 from .clutch import ClutchTiming, clutch_from_stride
 from .data import StrainProfile, StrideData, load_moore2015, synthetic_soleus_strain
 from .activation_dynamics import (
@@ -278,26 +279,29 @@ def run_stride(
                                  else l_mtu0 - tendon_length_scalar(p, float(f_target[0])))
             records = np.empty((len(PLAYBACK_RECORDS), n))
             rec = dict(zip(PLAYBACK_RECORDS, records))
-            for k in range(n):
-                data.qpos[qa] = q[k]
-                data.qvel[da] = qd[k]
-                if exo_stiffness is not None:
-                    model.tendon_stiffness[m.exo_tendon_id] = exo_stiffness[k]
-                if l_ce_prescribed is not None:
-                    data.act[adr] = l_ce_prescribed[k]
-                    data.ctrl[aid] = 0.0
-                elif a_in is not None:
-                    data.ctrl[aid] = a_in[k]
-                else:
-                    data.ctrl[aid], clipped[k] = _track_activation(m, model, data, f_target[min(k + 1, n - 1)], dt)
-                rec["l_ce"][k] = data.act[adr]
-                rec["ctrl"][k] = data.ctrl[aid]
-                mujoco.mj_step(model, data)
-                rec["l_mtu"][k] = data.ten_length[ten]
-                rec["arm"][k] = moment_arm(m, data)
-                rec["v_ce"][k] = -data.act_dot[adr]
-                rec["force"][k] = -data.actuator_force[aid]
-                rec["moment_exo"][k] = -data.qfrc_spring[da]
+            # strain mode sets L_CE before every step: the dyn callback skips its CE step (as the C loop)
+            prescribed = prescribed_fiber(data, aid, callbacks) if l_ce_prescribed is not None else nullcontext()
+            with prescribed:
+                for k in range(n):
+                    data.qpos[qa] = q[k]
+                    data.qvel[da] = qd[k]
+                    if exo_stiffness is not None:
+                        model.tendon_stiffness[m.exo_tendon_id] = exo_stiffness[k]
+                    if l_ce_prescribed is not None:
+                        data.act[adr] = l_ce_prescribed[k]
+                        data.ctrl[aid] = 0.0
+                    elif a_in is not None:
+                        data.ctrl[aid] = a_in[k]
+                    else:
+                        data.ctrl[aid], clipped[k] = _track_activation(m, model, data, f_target[min(k + 1, n - 1)], dt)
+                    rec["l_ce"][k] = data.act[adr]
+                    rec["ctrl"][k] = data.ctrl[aid]
+                    mujoco.mj_step(model, data)
+                    rec["l_mtu"][k] = data.ten_length[ten]
+                    rec["arm"][k] = moment_arm(m, data)
+                    rec["v_ce"][k] = -data.act_dot[adr]
+                    rec["force"][k] = -data.actuator_force[aid]
+                    rec["moment_exo"][k] = -data.qfrc_spring[da]
             np.subtract(rec["l_mtu"], rec["l_ce"], out=rec["l_see"])
             np.multiply(rec["force"], rec["arm"], out=rec["moment_muscle"])
             nonfinite_step = _first_nonfinite_step(records)
@@ -308,7 +312,7 @@ def run_stride(
     if mode is DrivingMode.STRAIN:
         v_ce = -p.l_ce0 * l_norm_rate * 100.0 / stride.duration_s
         if swing is not None:
-            _hold_passive_in_swing(p, out, swing)
+            _hold_passive_in_swing(p, out, swing, stride, dt)
             v_ce[swing] = -np.gradient(out["l_ce"], t)[swing]
         solved = activation_from_force(p, out["force"], out["l_ce"], v_ce)
         act, infeasible = solved.activation, solved.infeasible
@@ -344,14 +348,18 @@ def run_stride(
     )
 
 
-def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray) -> None:
+def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray, stride: StrideData | None = None,
+                           dt: float | None = None) -> None:
     """The passive swing of a strain-mode stride, on its records in place: after toe-off the fibre is
     at the profile where that leaves the tendon slack, and at the passive equilibrium where the profile
     would stretch it (then the force is the tendon's at that length, as the bias callback computes it).
     Applied to the played records, whose MTU lengths are MuJoCo's: prescribing the fibre length before
-    the step would need them before the playback (a position pass per step in Python, 4 ms a stride)."""
+    the step would need them before the playback (a position pass per step in Python, 4 ms a stride).
+    With ``stride`` and ``dt`` the passive lengths are kept for the next stride of the same muscle and
+    MTU lengths (:func:`_swing_passive_length`)."""
     l_mtu = out["l_mtu"][swing]
-    l_passive = l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
+    l_passive = (_swing_passive_length(stride, dt, p, l_mtu) if stride is not None
+                 else _passive_length(p, l_mtu))
     held = l_passive > out["l_ce"][swing]
     if not held.any():
         return
@@ -360,6 +368,28 @@ def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray) -> 
     out["l_see"][idx] = out["l_mtu"][idx] - out["l_ce"][idx]
     out["force"][idx] = tendon_force(p, out["l_see"][idx])
     out["moment_muscle"][idx] = out["force"][idx] * out["arm"][idx]
+
+
+def _passive_length(p, l_mtu: np.ndarray) -> np.ndarray:
+    """The CE length (m) of the inactive MTU at its passive equilibrium, L_MTU - L_SEE(F_pas,eq)."""
+    return l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
+
+
+def _swing_passive_length(stride: StrideData, dt: float, p, l_mtu: np.ndarray) -> np.ndarray:
+    """:func:`_passive_length` of the swing's MTU lengths, kept beside the stride for the last muscle
+    and MTU lengths (by equality: the same inputs give the same doubles). The strides of an exo
+    stiffness sweep or batch share both (the MTU path follows the prescribed ankle alone), and the
+    equilibrium's bisection is most of a strain-mode stride's Python time where the MTU is taut."""
+    key = ("swing passive length", dt)
+    kept = stride._playback_cache.get(key)
+    if kept is not None and kept[0] == p and np.array_equal(kept[1], l_mtu):
+        return kept[2]
+    l_passive = _passive_length(p, l_mtu)
+    l_mtu, l_passive = l_mtu.copy(), l_passive.copy()  # private copies, read-only: the caller keeps its own
+    l_mtu.setflags(write=False)
+    l_passive.setflags(write=False)
+    stride._playback_cache[key] = (p, l_mtu, l_passive)
+    return l_passive
 
 
 def _derived(stride: StrideData, key: tuple, make: Callable[[], object]):

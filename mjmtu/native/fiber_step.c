@@ -4,6 +4,10 @@
  * so that it reproduces the Python reference to rounding.
  */
 
+#include <float.h>
+#include <stdint.h>
+#include <string.h>
+
 #include "mtu_core.h"
 
 /* ---- MTU relations (mjmtu/mtu.py) ------------------------------------------------------------ */
@@ -119,12 +123,13 @@ static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_ol
   double l_norm = l_ce / p->l_ce0;
   double peak = p->fl_active_peak;
   double fl_pas = fl_passive(p, l_norm); /* 0 below l~ = 1 when S3 is read so: no passive stiffness */
-  double u = (l_norm / peak - 1.0) / FL_ACTIVE_WIDTH;
   /* at a = 0 the capacity a fL_act is 0 whatever fL_act is (the inactive antagonist, every step):
-   * skip its pow and exp. Same result bit for bit: fL_act is in [0, 1] for any L_CE but NaN, and a
-   * NaN L_CE makes the demand NaN, hence r, on either path. */
-  double u_pow = 0.0, fl_act = 1.0;
+   * skip its pow and exp, and the two divisions of u (read only where the capacity is > 0, which
+   * needs a != 0). Same result bit for bit: fL_act is in [0, 1] for any L_CE but NaN, and a NaN
+   * L_CE makes the demand NaN, hence r, on either path. */
+  double u = 0.0, u_pow = 0.0, fl_act = 1.0;
   if (activation != 0.0) {
+    u = (l_norm / peak - 1.0) / FL_ACTIVE_WIDTH;
     u_pow = pow(fabs(u), FL_ACTIVE_EXPONENT);
     fl_act = exp(-u_pow);
   }
@@ -139,7 +144,9 @@ static be_point be_newton_point(const mtu_params* p, double l_ce, double l_ce_ol
   if (capacity <= 0.0 && demand == 0.0) {
     fv = 1.0;
   }
-  double v_norm = fv_inverse(fv);
+  /* fv_inverse(1) is (1 - 1)/(1 + 1/G) = +0 exactly: the fiber at rest (the antagonist on L_CE0)
+   * without its two divisions */
+  double v_norm = fv == 1.0 ? 0.0 : fv_inverse(fv);
   if (v_norm < -1.0) {
     v_norm = -1.0;
   } else if (v_norm > 1.0) {
@@ -263,11 +270,26 @@ double fiber_length_backward_euler(const mtu_params* p, double l_ce_old, double 
   return result;
 }
 
+/* nextafter(x, 0) for a positive finite x: the double one below, its bit pattern minus one (IEEE
+ * doubles of one sign are ordered as their bit patterns). The libm call costs about as much as the
+ * rest of the antagonist's crossing step, which runs most steps (it rests on L_CE0). Anything else
+ * goes to nextafter itself. */
+static double next_toward_zero(double x) {
+  if (!(x > 0.0 && x <= DBL_MAX)) {
+    return nextafter(x, 0.0);
+  }
+  uint64_t bits;
+  memcpy(&bits, &x, sizeof bits);
+  bits -= 1;
+  memcpy(&x, &bits, sizeof x);
+  return x;
+}
+
 /* mtu._below_l_ce0: the largest double L with L / L_CE0 < 1 (where S3 read as zero below L_CE0 is 0) */
 static double below_l_ce0(const mtu_params* p) {
-  double edge = nextafter(p->l_ce0, 0.0);
+  double edge = next_toward_zero(p->l_ce0);
   while (!(edge / p->l_ce0 < 1.0)) {
-    edge = nextafter(edge, 0.0);
+    edge = next_toward_zero(edge);
   }
   return edge;
 }
