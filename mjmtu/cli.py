@@ -567,13 +567,16 @@ def _print_any_model_info(path: Path) -> int:
 
 def cmd_myoleg(args) -> int:
     """MyoLeg with mjmtu MTUs for soleus, gastrocnemii and tibialis anterior: one stride, three models."""
-    from .myoleg import MYOLEG_FILES, run, strain_is_in_published_range, write_outputs
+    from .myoleg import MYOLEG_FILES, run, soleus_strain_by_speed, strain_is_in_published_range, write_outputs
     from .output_set import output_set
 
     stride = _stride_data(args)
+    bundled = args.ik is None and args.data is None  # the bundled means: check the strain at each of their speeds
     with output_set(args.out, command="myoleg", force=args.force, expected=MYOLEG_FILES, inputs=_inputs(args)) as tmp:
         res = run(stride, tibant_activation=args.tibant_activation, callbacks=args.callbacks)
-        written = [Path(p).relative_to(tmp) for p in write_outputs(res, tmp)]
+        by_speed = (soleus_strain_by_speed(tibant_activation=args.tibant_activation, callbacks=args.callbacks)
+                    if bundled else None)
+        written = [Path(p).relative_to(tmp) for p in write_outputs(res, tmp, by_speed)]
     for rel in written:
         print(f"wrote {args.out / rel}")
     s = res.strain_at_peak_force("soleus_r")

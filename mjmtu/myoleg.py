@@ -62,6 +62,9 @@ KNEE_LANDMARKS_DEG = ((0, 5), (15, 18), (40, 4), (60, 38), (72, 60), (88, 25), (
 #: 10.1038/s41598-021-84847-w): maximum AT strain 4.0 % when walking at 1.4 m/s (4.0-4.9 % over their
 #: walking and running speeds); their introduction quotes 4.0-4.3 % in walking from earlier studies.
 ACHILLES_WALKING_STRAIN_RANGE = (0.040, 0.043)
+#: the bundled Moore 2015 mean strides' speeds (m/s), at which :func:`soleus_strain_by_speed` checks
+#: the strain: Kharazi et al. walked at 1.4 m/s, between two of them
+BUNDLED_SPEEDS = (0.8, 1.2, 1.6)
 
 
 def _myo_sim():
@@ -251,8 +254,19 @@ def run(stride=None, *, tibant_activation: float = 0.05, callbacks: str | None =
     )
 
 
-def write_outputs(res: MyoLegStride, out: Path) -> list[Path]:
-    """CSV, figures and myoleg.md in ``out``; returns the files written."""
+def soleus_strain_by_speed(*, tibant_activation: float = 0.05, callbacks: str | None = None) -> dict[float, float]:
+    """The compliant soleus's tendon strain at its peak force on each bundled Moore 2015 mean stride
+    (speed in m/s -> strain), each played as :func:`run` plays it: the strain check at the speeds
+    around the published measurement's, not at one only."""
+    from .data import load_moore2015
+
+    return {sp: run(load_moore2015(sp), tibant_activation=tibant_activation, callbacks=callbacks)
+            .strain_at_peak_force("soleus_r") for sp in BUNDLED_SPEEDS}
+
+
+def write_outputs(res: MyoLegStride, out: Path, strain_by_speed: dict[float, float] | None = None) -> list[Path]:
+    """CSV, figures and myoleg.md in ``out`` (with ``strain_by_speed`` from :func:`soleus_strain_by_speed`
+    when given); returns the files written."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -312,12 +326,12 @@ def write_outputs(res: MyoLegStride, out: Path) -> list[Path]:
     fig.savefig(files[-1], dpi=110)
     plt.close(fig)
 
-    files.append(write_text(out / "myoleg.md", report_text(res)))
+    files.append(write_text(out / "myoleg.md", report_text(res, strain_by_speed)))
     return files
 
 
-def report_text(res: MyoLegStride) -> str:
-    """The short markdown report of a MyoLeg stride."""
+def report_text(res: MyoLegStride, strain_by_speed: dict[float, float] | None = None) -> str:
+    """The short markdown report of a MyoLeg stride (and of the strain check at the bundled speeds)."""
     c = res.compliant
     lo, hi = ACHILLES_WALKING_STRAIN_RANGE
     rows = []
@@ -359,11 +373,15 @@ def report_text(res: MyoLegStride) -> str:
         f"**Check**: the compliant soleus's tendon strain at its peak force is {100 * s:.2f} %; the published maximum "
         f"Achilles tendon strain in walking is {100 * lo:.1f}-{100 * hi:.1f} % (Kharazi et al., Sci Rep 11:5830, 2021, "
         "doi:10.1038/s41598-021-84847-w: 4.0 % at 1.4 m/s, and 4.0-4.3 % quoted from earlier walking studies). "
-        + ("It lies inside that range." if inside else "It lies OUTSIDE that range."),
+        + ("It lies inside that range." if inside else "It lies OUTSIDE that range.")
+        + ("" if not strain_by_speed else
+           " On the bundled Moore 2015 means the same strain is " + ", ".join(
+               f"{100 * v:.2f} % at {sp:g} m/s" for sp, v in strain_by_speed.items())
+           + f" ({sum(lo <= v <= hi for v in strain_by_speed.values())} of {len(strain_by_speed)} inside the range)."),
         "",
         "Caveats: the tendon stiffness is not MyoLeg's (it has none) but the seed's normalized value, so the "
         "strain check tests that choice together with the activations, not a property of MyoLeg; the published "
-        "window is narrow and the result moves with the data (3.4 % on the bundled Moore 2015 stride); the "
+        "window is narrow and the result moves with the data; the "
         "activations are one lumped muscle's, shared, and the lumped track solution's brief spikes (e.g. near "
         "the end of swing) show in every model; MuJoCo's muscle curves (rigid MyoLeg) differ from the seed's, "
         "and its force-velocity term sees the data's ankle velocity directly (the ripple of the rigid curves); "

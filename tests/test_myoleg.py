@@ -93,3 +93,17 @@ def test_cli_writes_csv_figures_and_report(tmp_path, capsys, need_native_module)
     header = (out / "myoleg_stride.csv").read_text().splitlines()[0]
     assert "soleus_r_tendon_strain" in header and "ankle_moment_rigid_myoleg_nm" in header
     assert main(argv) == 2  # an existing output set is not overwritten without --force
+
+
+def test_on_the_bundled_data_the_strain_is_checked_at_every_speed(tmp_path, need_native_module):
+    """The bundled means: myoleg.md gives the soleus's strain at peak force at 0.8, 1.2 and 1.6 m/s
+    (measured 3.06, 3.40, 3.86 %: below Kharazi et al.'s 4.0-4.3 % at every speed, and rising with it),
+    the 1.2 m/s one being the stride's own."""
+    out = tmp_path / "myo"
+    assert main(["myoleg", "--out", str(out)]) == 0
+    text = (out / "myoleg.md").read_text()
+    by_speed = myoleg.soleus_strain_by_speed()
+    assert list(by_speed) == [0.8, 1.2, 1.6]
+    assert by_speed[0.8] < by_speed[1.2] < by_speed[1.6]
+    assert f"{100 * by_speed[1.2]:.2f} % at 1.2 m/s" in text and "is {:.2f} %".format(100 * by_speed[1.2]) in text
+    assert "at 0.8 m/s" in text and "at 1.6 m/s" in text
