@@ -572,6 +572,11 @@ def uncertainty_markdown(unc: dict) -> list[str]:
         for out in ("k_see_n_per_mm", "k_opt_Nm_per_rad"):
             ranked = ", ".join(f"{x['factor']} {_fmt(x['mu_star'], '.3g')}" for x in u["sensitivity"][out])
             L.append(f"- ranked by Morris mu* for {out}: {ranked}")
+        knots = u.get("knot_effects")
+        if knots:
+            by_size = sorted(knots["k_see_n_per_mm"].items(), key=lambda kv: -abs(kv[1] or 0.0))
+            L.append("- each CE knot alone, K_SEE change per +0.02 L_CE0 (N/mm): "
+                     + ", ".join(f"{k.removeprefix('ce_knot_').replace('pct', ' %')} {_fmt(v, '+.1f')}" for k, v in by_size))
         L.append("")
     return L
 

@@ -277,12 +277,50 @@ def _finite(x) -> float | None:
     return x if math.isfinite(x) else None
 
 
+def nominal_row(inp: UncertaintyInputs) -> np.ndarray:
+    """The factor row of the model as it is: CE knots and push-off timing unmoved, the insertion at
+    the base model's height, its own readings (level 0), F_max as given."""
+    import mujoco
+
+    site = mujoco.MjSpec.from_string(inp.base_xml).site(INSERTION_SITE)
+    if site is None:
+        raise InputError(f"--uncertainty varies the plantarflexor's insertion: the model has no site '{INSERTION_SITE}'")
+    return np.array([0.0] * len(PROFILE_KNOTS_PERCENT) + [0.0, float(site.pos[2]), 0.0, 1.0])
+
+
+def knot_rows(inp: UncertaintyInputs) -> np.ndarray:
+    """One knot at a time: for each CE profile knot the nominal row with that knot at -0.02 and at
+    +0.02 L_CE0 (2 rows per knot, in knot order)."""
+    base = nominal_row(inp)
+    rows = []
+    for j in range(len(PROFILE_KNOTS_PERCENT)):
+        for sign in (-1.0, 1.0):
+            r = base.copy()
+            r[j] = sign * KNOT_RANGE
+            rows.append(r)
+    return np.array(rows)
+
+
+def knot_effects(Y: np.ndarray) -> dict:
+    """What the Morris group cannot say: each knot's own effect, from :func:`knot_rows`' outputs, as
+    half the difference between the +0.02 and the -0.02 L_CE0 runs (the change per +0.02 L_CE0)."""
+    out: dict = {"method": f"one knot at a time, -{KNOT_RANGE:g} and +{KNOT_RANGE:g} L_CE0 with every other factor at "
+                           "the model's value; value = (output at + minus output at -)/2, per +0.02 L_CE0",
+                 "evaluations": int(Y.shape[0])}
+    for name in ("k_see_n_per_mm", "k_opt_Nm_per_rad"):
+        y = Y[:, OUTPUTS.index(name)]
+        out[name] = {FACTOR_NAMES[j]: _finite(0.5 * (y[2 * j + 1] - y[2 * j])) for j in range(len(PROFILE_KNOTS_PERCENT))}
+    return out
+
+
 def run_uncertainty(inp: UncertaintyInputs, n: int, executor=None, chunks: int = 1, progress=None) -> dict:
     """Sample, evaluate (on ``executor`` in ``chunks`` tasks when given) and analyse; the result is
-    the ``uncertainty`` object of fit.json / summary.json."""
+    the ``uncertainty`` object of fit.json / summary.json: the Morris design's intervals and ranked
+    sensitivities, and each CE knot's own effect (:func:`knot_effects`, 14 more evaluations)."""
     import concurrent.futures as cf
 
-    X = morris_sample(n)
+    X_morris = morris_sample(n)
+    X = np.vstack([X_morris, knot_rows(inp)])
     pieces = [p for p in np.array_split(np.arange(X.shape[0]), max(1, chunks)) if p.size]
     if executor is None:
         Y = np.vstack([evaluate_rows(inp, X[p]) for p in pieces])
@@ -294,4 +332,5 @@ def run_uncertainty(inp: UncertaintyInputs, n: int, executor=None, chunks: int =
             if progress:
                 progress(1)
         Y = np.vstack([parts[i] for i in range(len(pieces))])
-    return {"ce_profile": inp.ce_profile, **analyze(X, Y)}
+    m = X_morris.shape[0]
+    return {"ce_profile": inp.ce_profile, **analyze(X[:m], Y[:m]), "knot_effects": knot_effects(Y[m:])}

@@ -140,3 +140,28 @@ def test_the_informed_option_perturbs_the_informed_fit():
     assert abs(evaluate_factors(inp, shape)[0] - k_see) > 5.0
     with pytest.raises(InputError, match="ce_profile"):
         UncertaintyInputs(stride, synthetic_soleus_strain(), to_xml(load_model()), K, ce_profile="measured")
+
+
+def test_each_knots_own_effect_is_reported_beside_the_group():
+    """knot_effects: one knot at a time, ±0.02 L_CE0 from the model's own factors; each value is half
+    the difference of those two evaluations (checked against them directly for the 52 % knot)."""
+    from mjmtu.uncertainty import KNOT_RANGE, knot_rows, nominal_row
+
+    stride = load_moore2015(1.2)
+    inp = UncertaintyInputs(stride, synthetic_soleus_strain(), to_xml(load_model()), K)
+    assert nominal_row(inp)[7:].tolist() == [0.0, -0.01, 0.0, 1.0]  # the model's insertion height is -0.010 m
+    rows = knot_rows(inp)
+    assert rows.shape == (14, len(FACTOR_NAMES)) and np.count_nonzero(rows[:, :7]) == 14
+    u = run_uncertainty(inp, 12)
+    effects = u["knot_effects"]
+    assert effects["evaluations"] == 14 and u["evaluations"] == 12
+    assert set(effects["k_see_n_per_mm"]) == set(FACTOR_NAMES[:7])
+    j = PROFILE_KNOTS_PERCENT.index(52.0)
+    up, down = nominal_row(inp), nominal_row(inp)
+    up[j], down[j] = KNOT_RANGE, -KNOT_RANGE
+    direct = 0.5 * (evaluate_factors(inp, up)[0] - evaluate_factors(inp, down)[0])
+    assert effects["k_see_n_per_mm"]["ce_knot_52pct"] == direct
+    # measured on the bundled fit: the mid-stance (30 %) and peak-activation (52 %) knots matter most,
+    # with opposite signs (about -31 and +29 N/mm per +0.02 L_CE0); the heel-strike knot barely
+    assert abs(effects["k_see_n_per_mm"]["ce_knot_0pct"]) < 10 < direct
+    assert effects["k_see_n_per_mm"]["ce_knot_30pct"] < -10
