@@ -100,16 +100,22 @@ def convert(model: mujoco.MjModel, name: str) -> MuscleTendonParameters:
 
 @dataclass
 class MyoLegModels:
-    """The rigid-tendon MyoLeg (``rigid``), the same with the mjmtu MTUs (``mjmtu``), and the converted
-    parameters by muscle name."""
+    """The rigid-tendon MyoLeg (``rigid``), the same with the mjmtu MTUs as callback actuators
+    (``mjmtu``) and as ``mjmtu.hill_mtu`` plugin actuators (``plugin``), and the converted parameters
+    by muscle name."""
 
     rigid: mujoco.MjModel
     mjmtu: mujoco.MjModel
     params: dict[str, MuscleTendonParameters]
+    plugin: mujoco.MjModel | None = None
 
 
 def build() -> MyoLegModels:
-    """Compile MyoLeg twice: as is and with :data:`REPLACED` as mjmtu callback muscles (1 ms step)."""
+    """Compile MyoLeg three times: as is, with :data:`REPLACED` as mjmtu callback muscles, and with them
+    as ``mjmtu.hill_mtu`` plugin actuators (1 ms step). Both mjmtu forms are compiled from one MJCF
+    text (the callback form's, written by MjSpec) with the parameters at full precision, so that they
+    share the model to the last bit; the plugin form is that text with each callback actuator replaced
+    by a plugin actuator on the same tendon, in the same place (:func:`plugin_form_xml`)."""
     spec = myoleg_spec()
     spec.option.timestep = TIMESTEP
     rigid = spec.compile()
@@ -124,7 +130,33 @@ def build() -> MyoLegModels:
         act.dynprm[:] = 0.0
         write_parameters(act.dynprm, p, "linearly_implicit_euler")
         act.ctrlrange = [0.0, 1.0]
-    return MyoLegModels(rigid=rigid, mjmtu=spec.compile(), params=params)
+    xml = spec.to_xml()
+    compliant = any_model.load(xml=xml)
+    for name, p in params.items():  # the text rounds dynprm to 6 digits: the parameters at full precision
+        write_parameters(compliant.actuator_dynprm[mujoco.mj_name2id(compliant, mujoco.mjtObj.mjOBJ_ACTUATOR, name)],
+                         p, "linearly_implicit_euler")
+    return MyoLegModels(rigid=rigid, mjmtu=compliant, params=params, plugin=any_model.load(xml=plugin_form_xml(xml, params)))
+
+
+def plugin_form_xml(xml: str, params: dict[str, MuscleTendonParameters]) -> str:
+    """The MJCF text ``xml`` with each muscle of ``params`` (a ``<general>`` actuator) replaced by an
+    ``mjmtu.hill_mtu`` plugin actuator on the same tendon with the same parameters, and the plugin
+    declared: the form for MuJoCo's simulate or a C program, with no Python callbacks. Done in the text,
+    not through MjSpec's plugin API, which crashed in the bindings when this was written."""
+    import re
+
+    from . import plugin as _plugin
+
+    for name, p in params.items():
+        found = re.search(rf'<general name="{re.escape(name)}"[^>]*?/>', xml)
+        tendon = re.search(r'tendon="([^"]+)"', found.group(0)) if found else None
+        if tendon is None:
+            raise InputError(f'MyoLeg\'s MJCF: no <general name="{name}" ... tendon="..."/> actuator to replace')
+        element = (f'<plugin name="{name}" plugin="{_plugin.PLUGIN_NAME}" tendon="{tendon.group(1)}" actdim="1" '
+                   f'ctrlrange="0 1">\n{_plugin.config_xml(p, "linearly_implicit_euler", "      ")}\n    </plugin>')
+        xml = xml[:found.start()] + element + xml[found.end():]
+    head = re.search(r"<mujoco[^>]*>", xml)
+    return xml[:head.end()] + f'\n  <extension><plugin plugin="{_plugin.PLUGIN_NAME}"/></extension>' + xml[head.end():]
 
 
 def knee_angle(percent: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -188,6 +220,7 @@ class MyoLegStride:
     activation_tibant: np.ndarray
     params: dict[str, MuscleTendonParameters]
     compliant: any_model.AnyPlayback
+    plugin: any_model.AnyPlayback  #: the compliant MyoLeg again, its MTUs as mjmtu.hill_mtu plugin actuators
     rigid: dict[str, dict[str, np.ndarray]]
     lumped_moment_nm: np.ndarray
     net_moment_nm: np.ndarray
@@ -198,6 +231,12 @@ class MyoLegStride:
         if which == "mjmtu":
             return -self.compliant.joint_moment(ANKLE, REPLACED)
         return -np.sum([self.rigid[n][ANKLE] for n in REPLACED], axis=0)
+
+    def plugin_force_difference(self) -> float:
+        """Largest |F_plugin - F_callback| over the stride and the four MTUs, relative to that MTU's
+        peak force: the plugin form against the callback form."""
+        return max(float(np.max(np.abs(self.plugin.force_n[n] - self.compliant.force_n[n])) / np.max(np.abs(self.compliant.force_n[n])))
+                   for n in REPLACED)
 
     def strain_at_peak_force(self, name: str) -> float:
         """The muscle's tendon strain at the step of its peak force."""
@@ -246,10 +285,12 @@ def run(stride=None, *, tibant_activation: float = 0.05, callbacks: str | None =
     extra = coupled_joints(models.mjmtu, KNEE, q_knee, qd_knee)
     compliant_acts = {m.name: acts.get(m.name, np.zeros(t.size)) for m in any_model.muscles(models.mjmtu)}
     compliant = any_model.play(models.mjmtu, kin, compliant_acts, extra=extra, callbacks=callbacks)
+    # the same MTUs as plugin actuators (no callbacks): the same C core, so the same forces
+    as_plugin = any_model.play(models.plugin, kin, compliant_acts, extra=coupled_joints(models.plugin, KNEE, q_knee, qd_knee))
     rigid = play_rigid(models.rigid, kin | extra, acts)
     return MyoLegStride(
         time_s=t, percent=percent, ankle_rad=q_ankle, knee_rad=q_knee, activation_plantarflexors=a_pf,
-        activation_tibant=a_ta, params=models.params, compliant=compliant, rigid=rigid,
+        activation_tibant=a_ta, params=models.params, compliant=compliant, plugin=as_plugin, rigid=rigid,
         lumped_moment_nm=lumped.moment_muscle_nm, net_moment_nm=lumped.moment_net_nm, source=stride.source,
     )
 
@@ -378,6 +419,10 @@ def report_text(res: MyoLegStride, strain_by_speed: dict[float, float] | None = 
            " On the bundled Moore 2015 means the same strain is " + ", ".join(
                f"{100 * v:.2f} % at {sp:g} m/s" for sp, v in strain_by_speed.items())
            + f" ({sum(lo <= v <= hi for v in strain_by_speed.values())} of {len(strain_by_speed)} inside the range)."),
+        "",
+        f"**Plugin form**: the same four MTUs as `mjmtu.hill_mtu` plugin actuators (no Python callbacks; the form for "
+        "MuJoCo's simulate or a C program), on the same MJCF text and kinematics, give the same forces: largest "
+        f"difference {res.plugin_force_difference():.1e} of a muscle's peak force.",
         "",
         "Caveats: the tendon stiffness is not MyoLeg's (it has none) but the seed's normalized value, so the "
         "strain check tests that choice together with the activations, not a property of MyoLeg; the published "

@@ -107,3 +107,14 @@ def test_on_the_bundled_data_the_strain_is_checked_at_every_speed(tmp_path, need
     assert by_speed[0.8] < by_speed[1.2] < by_speed[1.6]
     assert f"{100 * by_speed[1.2]:.2f} % at 1.2 m/s" in text and "is {:.2f} %".format(100 * by_speed[1.2]) in text
     assert "at 0.8 m/s" in text and "at 1.6 m/s" in text
+
+
+def test_myoleg_in_plugin_form_gives_the_callback_forms_forces(stride_result):
+    """MyoLeg with the four MTUs as mjmtu.hill_mtu plugin actuators (written into MyoLeg's MJCF text)
+    equals the callback form step for step (measured: bit for bit; the issue asks 1e-12)."""
+    r = stride_result
+    assert r.plugin_force_difference() <= 1e-12
+    for name in myoleg.REPLACED:
+        assert np.array_equal(r.plugin.l_ce_m[name], r.compliant.l_ce_m[name])
+    forms = {m.name: m.form for m in any_model.muscles(myoleg.build().plugin)}
+    assert forms == {name: "plugin" for name in myoleg.REPLACED}
