@@ -142,7 +142,7 @@ def plugin_form_xml(xml: str, params: dict[str, MuscleTendonParameters]) -> str:
     """The MJCF text ``xml`` with each muscle of ``params`` (a ``<general>`` actuator) replaced by an
     ``mjmtu.hill_mtu`` plugin actuator on the same tendon with the same parameters, and the plugin
     declared: the form for MuJoCo's simulate or a C program, with no Python callbacks. Done in the text,
-    not through MjSpec's plugin API, which crashed in the bindings when this was written."""
+    not through MjSpec's plugin API (setting plugin attributes through it crashed the MuJoCo 4.1 bindings)."""
     import re
 
     from . import plugin as _plugin
