@@ -20,7 +20,9 @@ from MyoLeg's own muscle definitions (:func:`convert`):
   normalized stiffness, the bundled plantarflexor's K_SEE·L_SEE0/F_max (315.4 N/mm · 0.326 m / 6000 N
   = 17.2), i.e. the same tendon strain at F_max (about 5.9 % with the toe region): K_SEE = 17.2·F_max/L_SEE0.
 - V_max = MuJoCo's ``vmax`` (gainprm[6], in L0 per second).
-- Scheme and readings: the bundled model's (linearly implicit Euler; S2 as printed, S3 zero below L_CE0).
+- Scheme: backward Euler solved to convergence (:data:`MYOLEG_SCHEME`), not the bundled model's one
+  Newton step: on MyoLeg's gastrocnemii (long, nearly passive fibres in mid stance) the one-step scheme
+  chatters at 1 ms. Readings: the bundled model's (S2 as printed, S3 zero below L_CE0).
 
 :func:`run` plays one walking stride with prescribed right ankle and knee angles through three models
 at the same activations: MyoLeg with the mjmtu MTUs, MyoLeg with its own rigid-tendon muscles, and the
@@ -52,6 +54,11 @@ SEED_NORMALIZED_STIFFNESS = 315400.0 * 0.326472 / 6000.0
 #: what `mjmtu myoleg` writes
 MYOLEG_FILES = ("myoleg_stride.csv", "myoleg_muscles.png", "myoleg_ankle_moment.png", "myoleg.md")
 TIMESTEP = 0.001  # s: mjmtu's 1 ms (MyoLeg's own is 2 ms)
+#: The CE scheme of the converted muscles. The bundled model's linearly implicit Euler (one Newton step)
+#: chatters on MyoLeg's gastrocnemii at 1 ms: their step-to-step force change flipped sign at 18 % of
+#: steps (1 % solved), moving the force by up to 12.9 N of a 541 N peak; the soleus's strain at peak
+#: force is the same to 3 digits either way (measured on the bundled 1.2 m/s stride).
+MYOLEG_SCHEME = "backward_euler"
 
 #: Knee flexion over a walking stride (% stride, deg), approximate normative landmarks (heel strike
 #: about 5 deg, loading-response peak about 18 deg near 15 %, near extension about 40 %, swing peak
@@ -128,13 +135,13 @@ def build() -> MyoLegModels:
         act.gainprm[:] = 0.0
         act.biasprm[:] = 0.0
         act.dynprm[:] = 0.0
-        write_parameters(act.dynprm, p, "linearly_implicit_euler")
+        write_parameters(act.dynprm, p, MYOLEG_SCHEME)
         act.ctrlrange = [0.0, 1.0]
     xml = spec.to_xml()
     compliant = any_model.load(xml=xml)
     for name, p in params.items():  # the text rounds dynprm to 6 digits: the parameters at full precision
         write_parameters(compliant.actuator_dynprm[mujoco.mj_name2id(compliant, mujoco.mjtObj.mjOBJ_ACTUATOR, name)],
-                         p, "linearly_implicit_euler")
+                         p, MYOLEG_SCHEME)
     return MyoLegModels(rigid=rigid, mjmtu=compliant, params=params, plugin=any_model.load(xml=plugin_form_xml(xml, params)))
 
 
@@ -153,7 +160,7 @@ def plugin_form_xml(xml: str, params: dict[str, MuscleTendonParameters]) -> str:
         if tendon is None:
             raise InputError(f'MyoLeg\'s MJCF: no <general name="{name}" ... tendon="..."/> actuator to replace')
         element = (f'<plugin name="{name}" plugin="{_plugin.PLUGIN_NAME}" tendon="{tendon.group(1)}" actdim="1" '
-                   f'ctrlrange="0 1">\n{_plugin.config_xml(p, "linearly_implicit_euler", "      ")}\n    </plugin>')
+                   f'ctrlrange="0 1">\n{_plugin.config_xml(p, MYOLEG_SCHEME, "      ")}\n    </plugin>')
         xml = xml[:found.start()] + element + xml[found.end():]
     head = re.search(r"<mujoco[^>]*>", xml)
     return xml[:head.end()] + f'\n  <extension><plugin plugin="{_plugin.PLUGIN_NAME}"/></extension>' + xml[head.end():]
@@ -398,7 +405,8 @@ def report_text(res: MyoLegStride, strain_by_speed: dict[float, float] | None = 
         "Parameters converted from MyoLeg's muscle definitions (`mjmtu/myoleg.py`): F_max = force; "
         "L_CE0 = (lengthrange1 - lengthrange0)/(range1 - range0); L_SEE0 = lengthrange0 - range0·L_CE0 "
         f"(the rigid tendon's length); K_SEE = {SEED_NORMALIZED_STIFFNESS:.1f}·F_max/L_SEE0 (the seed's normalized "
-        "tendon stiffness: MyoLeg's tendons are rigid); V_max = vmax L0/s.",
+        "tendon stiffness: MyoLeg's tendons are rigid); V_max = vmax L0/s. CE scheme: backward Euler solved to "
+        "convergence (the one-Newton-step default chatters on the gastrocnemii at 1 ms).",
         "",
         "| muscle | F_max N | L_CE0 cm | L_SEE0 cm | K_SEE N/mm | V_max L0/s | peak force mjmtu N | peak force rigid N "
         "| L_CE/L_CE0 range | max tendon strain % | strain at peak force % |",

@@ -118,3 +118,12 @@ def test_myoleg_in_plugin_form_gives_the_callback_forms_forces(stride_result):
         assert np.array_equal(r.plugin.l_ce_m[name], r.compliant.l_ce_m[name])
     forms = {m.name: m.form for m in any_model.muscles(myoleg.build().plugin)}
     assert forms == {name: "plugin" for name in myoleg.REPLACED}
+
+
+def test_the_converted_muscles_are_solved_without_chatter(stride_result):
+    """MYOLEG_SCHEME (backward Euler solved): the gastrocnemii's force changes direction from step to step
+    at about 1 % of steps (measured 1 %; 18 % under the one-Newton-step scheme, which chatters there)."""
+    assert myoleg.MYOLEG_SCHEME == "backward_euler"
+    for name in ("gasmed_r", "gaslat_r"):
+        d = np.diff(stride_result.compliant.force_n[name])
+        assert np.mean(np.sign(d[1:]) != np.sign(d[:-1])) < 0.03
