@@ -44,27 +44,12 @@ from . import plugin as _plugin
 from .actuator import callbacks_installed, default_implementation, installed_callbacks
 from .actuator_params import is_mjmtu_actuator, read_parameters
 from .errors import InputError
-from .model import actuator_moment_arm
+from .model import Muscle, actuator_moment_arm
 from .mtu import MuscleTendonParameters, isometric_fiber_length, tendon_length
 
-__all__ = ["ModelMuscle", "load", "muscles", "initialize_fibers", "play", "AnyPlayback", "installed_callbacks"]
+__all__ = ["Muscle", "load", "muscles", "initialize_fibers", "play", "AnyPlayback", "installed_callbacks"]
 
 CALLBACK, PLUGIN = "callback", "plugin"
-
-
-@dataclass(frozen=True)
-class ModelMuscle:
-    """One mjmtu muscle of a model: its actuator's name and id, its form ("callback" or "plugin"),
-    its Hill parameters and CE integration scheme, its tendon id and the address of its state L_CE
-    in ``mjData.act``."""
-
-    name: str
-    form: str
-    params: MuscleTendonParameters
-    scheme: str
-    actuator_id: int
-    tendon_id: int
-    act_adr: int
 
 
 def load(path: str | Path | None = None, *, xml: str | None = None) -> mujoco.MjModel:
@@ -85,7 +70,7 @@ def load(path: str | Path | None = None, *, xml: str | None = None) -> mujoco.Mj
         raise InputError(f"{where}: MuJoCo cannot compile the model ({message})") from None
 
 
-def muscles(model: mujoco.MjModel, where: str = "MuJoCo model") -> tuple[ModelMuscle, ...]:
+def muscles(model: mujoco.MjModel, where: str = "MuJoCo model") -> tuple[Muscle, ...]:
     """Every mjmtu muscle of ``model`` (both forms), in actuator order. A callback actuator with
     parameters out of the layout, or a plugin actuator with a bad config, raises InputError naming
     the actuator and the slot or key."""
@@ -104,12 +89,12 @@ def muscles(model: mujoco.MjModel, where: str = "MuJoCo model") -> tuple[ModelMu
             params, scheme = _plugin.plugin_parameters(model, i, where)
             if model.actuator_trntype[i] != mujoco.mjtTrn.mjTRN_TENDON or model.actuator_actnum[i] != 1:
                 raise InputError(f"{where}: plugin actuator '{name}' must be on a tendon with actdim=\"1\"")
-        found.append(ModelMuscle(name, form, params, scheme, i, int(model.actuator_trnid[i, 0]),
-                                 int(model.actuator_actadr[i])))
+        found.append(Muscle(name=name, role=None, params=params, scheme=scheme, actuator_id=i,
+                            tendon_id=int(model.actuator_trnid[i, 0]), act_adr=int(model.actuator_actadr[i]), form=form))
     return tuple(found)
 
 
-def _muscle_values(ms: tuple[ModelMuscle, ...], values, what: str, n: int | None = None) -> dict[str, np.ndarray | float]:
+def _muscle_values(ms: tuple[Muscle, ...], values, what: str, n: int | None = None) -> dict[str, np.ndarray | float]:
     """``values`` per muscle name: one number or array for all, or a mapping name -> value (every
     muscle named; unknown names refused)."""
     if isinstance(values, Mapping):
@@ -137,7 +122,7 @@ def _muscle_values(ms: tuple[ModelMuscle, ...], values, what: str, n: int | None
 
 def initialize_fibers(
     model: mujoco.MjModel, data: mujoco.MjData, activation: float | Mapping[str, float] = 0.0,
-    ms: tuple[ModelMuscle, ...] | None = None,
+    ms: tuple[Muscle, ...] | None = None,
 ) -> dict[str, float]:
     """Set each muscle's L_CE (``data.act``) to its isometric length for the current pose: the fibre at
     rest balancing the tendon at that activation (clipped to [0, 1]; one number for all, or name ->
@@ -166,7 +151,7 @@ class AnyPlayback:
 
     time_s: np.ndarray
     joints: tuple[str, ...]
-    muscles: tuple[ModelMuscle, ...]
+    muscles: tuple[Muscle, ...]
     force_n: dict[str, np.ndarray] = field(default_factory=dict)
     l_ce_m: dict[str, np.ndarray] = field(default_factory=dict)
     l_mtu_m: dict[str, np.ndarray] = field(default_factory=dict)

@@ -72,18 +72,21 @@ class Muscle:
     """One mjmtu muscle of a compiled model: the handle every layer passes instead of loose indices.
 
     name: the actuator's name. role: "plantarflexor" or "dorsiflexor" (sign of the moment arm about
-    the ankle at q = 0). params: its Hill parameters and curve readings. scheme: its CE integration
-    scheme. actuator_id, tendon_id, act_adr: its actuator, its MTU tendon, and the address of its
-    state (L_CE) in ``mjData.act``.
+    the ankle at q = 0) in the shank-foot model; None in a model without that ankle
+    (:func:`mjmtu.any_model.muscles`). params: its Hill parameters and curve readings. scheme: its CE
+    integration scheme. actuator_id, tendon_id, act_adr: its actuator, its MTU tendon, and the address
+    of its state (L_CE) in ``mjData.act``. form: "callback" (a general actuator in mjmtu's dynprm
+    layout) or "plugin" (an ``mjmtu.hill_mtu`` plugin actuator).
     """
 
     name: str
-    role: str
+    role: str | None
     params: MuscleTendonParameters
     scheme: str
     actuator_id: int
     tendon_id: int
     act_adr: int
+    form: str = "callback"
 
 
 @dataclass(frozen=True)
