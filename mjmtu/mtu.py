@@ -477,9 +477,13 @@ def _fl_passive_scalar(p: MuscleTendonParameters, l_norm: float) -> float:
 def tendon_length_scalar(p: MuscleTendonParameters, force_n: float) -> float:
     """:func:`tendon_length` for one force (N), in m, with the C library's operations (math, not numpy:
     numpy's SIMD exp and log, used on AVX-512 machines, may differ from the C library's by an ulp)."""
-    y = _SEE_Q * force_n / p.f_max
-    dl = p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
+    dl = _tendon_stretch_at_y(p, _SEE_Q * force_n / p.f_max)
     return p.l_see0 + (dl if force_n > 0.0 else 0.0)
+
+
+def _tendon_stretch_at_y(p: MuscleTendonParameters, y: float) -> float:
+    """S8's stretch (m) at y = Q·F/F_max, integrated in closed form: F_max/(K Q)·(y + ln(1 - 0.9 e^-y) - ln 0.1)."""
+    return p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
 
 
 def activation_from_force_scalar(p: MuscleTendonParameters, force_n: float, l_ce: float, v_ce: float) -> float:
@@ -688,7 +692,7 @@ def isometric_fiber_length(p: MuscleTendonParameters, l_mtu: float, activation: 
     # the fiber force at the solution is at most F_max (a + fL_pas(hi)), and the tendon cannot be
     # stretched more than that force needs
     y = _SEE_Q * (activation + _fl_passive_scalar(p, hi / p.l_ce0))
-    max_stretch = p.f_max / (p.k_see * _SEE_Q) * (y + math.log1p(-_SEE_DEPTH * math.exp(-y)) - _LOG1P_NEG_SEE_DEPTH)
+    max_stretch = _tendon_stretch_at_y(p, y)
     lo = max(lo, hi - max_stretch * (1.0 + 1e-9) - 1e-12)
     r_lo = residual(lo)
     if r_lo <= 0.0:

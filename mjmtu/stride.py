@@ -348,18 +348,16 @@ def run_stride(
     )
 
 
-def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray, stride: StrideData | None = None,
-                           dt: float | None = None) -> None:
+def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray, stride: StrideData, dt: float) -> None:
     """The passive swing of a strain-mode stride, on its records in place: after toe-off the fibre is
     at the profile where that leaves the tendon slack, and at the passive equilibrium where the profile
     would stretch it (then the force is the tendon's at that length, as the bias callback computes it).
     Applied to the played records, whose MTU lengths are MuJoCo's: prescribing the fibre length before
     the step would need them before the playback (a position pass per step in Python, 4 ms a stride).
-    With ``stride`` and ``dt`` the passive lengths are kept for the next stride of the same muscle and
-    MTU lengths (:func:`_swing_passive_length`)."""
+    The passive lengths are kept beside ``stride`` for its next stride of the same muscle and MTU
+    lengths (:func:`_swing_passive_length`)."""
     l_mtu = out["l_mtu"][swing]
-    l_passive = (_swing_passive_length(stride, dt, p, l_mtu) if stride is not None
-                 else _passive_length(p, l_mtu))
+    l_passive = _swing_passive_length(stride, dt, p, l_mtu)
     held = l_passive > out["l_ce"][swing]
     if not held.any():
         return
@@ -370,13 +368,9 @@ def _hold_passive_in_swing(p, out: dict[str, np.ndarray], swing: np.ndarray, str
     out["moment_muscle"][idx] = out["force"][idx] * out["arm"][idx]
 
 
-def _passive_length(p, l_mtu: np.ndarray) -> np.ndarray:
-    """The CE length (m) of the inactive MTU at its passive equilibrium, L_MTU - L_SEE(F_pas,eq)."""
-    return l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
-
-
 def _swing_passive_length(stride: StrideData, dt: float, p, l_mtu: np.ndarray) -> np.ndarray:
-    """:func:`_passive_length` of the swing's MTU lengths, kept beside the stride for the last muscle
+    """The CE lengths (m) of the inactive MTU at its passive equilibrium, L_MTU - L_SEE(F_pas,eq), at
+    the swing's MTU lengths, kept beside the stride for the last muscle
     and MTU lengths (by equality: the same inputs give the same doubles). The strides of an exo
     stiffness sweep or batch share both (the MTU path follows the prescribed ankle alone), and the
     equilibrium's bisection is most of a strain-mode stride's Python time where the MTU is taut."""
@@ -384,7 +378,7 @@ def _swing_passive_length(stride: StrideData, dt: float, p, l_mtu: np.ndarray) -
     kept = stride._playback_cache.get(key)
     if kept is not None and kept[0] == p and np.array_equal(kept[1], l_mtu):
         return kept[2]
-    l_passive = _passive_length(p, l_mtu)
+    l_passive = l_mtu - tendon_length(p, passive_equilibrium_force(p, l_mtu))
     l_mtu, l_passive = l_mtu.copy(), l_passive.copy()  # private copies, read-only: the caller keeps its own
     l_mtu.setflags(write=False)
     l_passive.setflags(write=False)

@@ -125,6 +125,14 @@ def perturb_profile_knots(strain: StrainProfile, deltas) -> StrainProfile:
 _insertion_cache: dict = {}
 
 
+def _insertion_site(spec):
+    """The plantarflexor's insertion site of ``spec`` (an MjSpec); InputError naming it when absent."""
+    site = spec.site(INSERTION_SITE)
+    if site is None:
+        raise InputError(f"--uncertainty varies the plantarflexor's insertion: the model has no site '{INSERTION_SITE}'")
+    return site
+
+
 def _mean_arm(m, stride: StrideData) -> float:
     from .model import mtu_geometry
 
@@ -137,9 +145,7 @@ def _model_with_insertion(base_xml: str, x: float, z: float):
     from .model import load_model
 
     spec = mujoco.MjSpec.from_string(base_xml)
-    site = spec.site(INSERTION_SITE)
-    if site is None:
-        raise InputError(f"--uncertainty varies the plantarflexor's insertion: the model has no site '{INSERTION_SITE}'")
+    site = _insertion_site(spec)
     site.pos = [x, site.pos[1], z]
     return load_model(xml=spec.to_xml())
 
@@ -157,9 +163,7 @@ def insertion_model(base_xml: str, stride: StrideData, z: float, tol_m: float = 
     target = _mean_arm(base, stride)
     import mujoco
 
-    site = mujoco.MjSpec.from_string(base_xml).site(INSERTION_SITE)
-    if site is None:
-        raise InputError(f"--uncertainty varies the plantarflexor's insertion: the model has no site '{INSERTION_SITE}'")
+    site = _insertion_site(mujoco.MjSpec.from_string(base_xml))
     x0 = float(site.pos[0])
     x1 = x0 - 0.002
     f0 = _mean_arm(_model_with_insertion(base_xml, x0, z), stride) - target
@@ -282,9 +286,7 @@ def nominal_row(inp: UncertaintyInputs) -> np.ndarray:
     the base model's height, its own readings (level 0), F_max as given."""
     import mujoco
 
-    site = mujoco.MjSpec.from_string(inp.base_xml).site(INSERTION_SITE)
-    if site is None:
-        raise InputError(f"--uncertainty varies the plantarflexor's insertion: the model has no site '{INSERTION_SITE}'")
+    site = _insertion_site(mujoco.MjSpec.from_string(inp.base_xml))
     return np.array([0.0] * len(PROFILE_KNOTS_PERCENT) + [0.0, float(site.pos[2]), 0.0, 1.0])
 
 
