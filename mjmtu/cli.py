@@ -574,7 +574,8 @@ def cmd_myoleg(args) -> int:
     bundled = args.ik is None and args.data is None  # the bundled means: check the strain at each of their speeds
     with output_set(args.out, command="myoleg", force=args.force, expected=MYOLEG_FILES, inputs=_inputs(args)) as tmp:
         res = run(stride, tibant_activation=args.tibant_activation, callbacks=args.callbacks)
-        by_speed = (soleus_strain_by_speed(tibant_activation=args.tibant_activation, callbacks=args.callbacks)
+        by_speed = (soleus_strain_by_speed(body_mass_kg=args.body_mass, tibant_activation=args.tibant_activation,
+                                           callbacks=args.callbacks, played={args.speed: res})
                     if bundled else None)
         written = [Path(p).relative_to(tmp) for p in write_outputs(res, tmp, by_speed)]
     for rel in written:

@@ -114,7 +114,7 @@ class MyoLegModels:
     rigid: mujoco.MjModel
     mjmtu: mujoco.MjModel
     params: dict[str, MuscleTendonParameters]
-    plugin: mujoco.MjModel | None = None
+    plugin: mujoco.MjModel
 
 
 def build() -> MyoLegModels:
@@ -302,13 +302,19 @@ def run(stride=None, *, tibant_activation: float = 0.05, callbacks: str | None =
     )
 
 
-def soleus_strain_by_speed(*, tibant_activation: float = 0.05, callbacks: str | None = None) -> dict[float, float]:
+def soleus_strain_by_speed(*, body_mass_kg: float | None = None, tibant_activation: float = 0.05,
+                           callbacks: str | None = None, played: dict[float, MyoLegStride] | None = None
+                           ) -> dict[float, float]:
     """The compliant soleus's tendon strain at its peak force on each bundled Moore 2015 mean stride
-    (speed in m/s -> strain), each played as :func:`run` plays it: the strain check at the speeds
-    around the published measurement's, not at one only."""
-    from .data import load_moore2015
+    (speed in m/s -> strain) at ``body_mass_kg`` (default the bundled 70 kg), each played as :func:`run`
+    plays it: the strain check at the speeds around the published measurement's, not at one only.
+    ``played``: strides of these speeds already played with the same settings, reused."""
+    from .data import BODY_MASS_SAWICKI2016, load_moore2015
 
-    return {sp: run(load_moore2015(sp), tibant_activation=tibant_activation, callbacks=callbacks)
+    mass = BODY_MASS_SAWICKI2016 if body_mass_kg is None else body_mass_kg
+    played = played or {}
+    return {sp: (played[sp] if sp in played else
+                 run(load_moore2015(sp, mass), tibant_activation=tibant_activation, callbacks=callbacks))
             .strain_at_peak_force("soleus_r") for sp in BUNDLED_SPEEDS}
 
 

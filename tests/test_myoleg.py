@@ -107,6 +107,12 @@ def test_on_the_bundled_data_the_strain_is_checked_at_every_speed(tmp_path, need
     assert by_speed[0.8] < by_speed[1.2] < by_speed[1.6]
     assert f"{100 * by_speed[1.2]:.2f} % at 1.2 m/s" in text and "is {:.2f} %".format(100 * by_speed[1.2]) in text
     assert "at 0.8 m/s" in text and "at 1.6 m/s" in text
+    # at another body mass the check's strides are at that mass too: its 1.2 m/s entry is the stride's own
+    heavy = tmp_path / "heavy"
+    assert main(["myoleg", "--body-mass", "90", "--out", str(heavy)]) == 0
+    text = (heavy / "myoleg.md").read_text()
+    own = text.split("at its peak force is ")[1].split(" %")[0]
+    assert f"{own} % at 1.2 m/s" in text and own != f"{100 * by_speed[1.2]:.2f}"
 
 
 def test_myoleg_in_plugin_form_gives_the_callback_forms_forces(stride_result):
