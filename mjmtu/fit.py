@@ -19,6 +19,7 @@ in swing (after the data's toe-off, :func:`mjmtu.profile_timing.stride_toe_off`)
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, field
+from typing import Sequence
 
 import numpy as np
 from scipy.optimize import minimize
@@ -110,26 +111,42 @@ class FitProblem:
     def moment(self, l_mtu0: float, k_see: float) -> np.ndarray:
         """Lumped plantarflexor moment (N·m) of a candidate morphology over the stride: the tendon force
         at the CE profile's fibre length; in a passive swing at most the MTU's passive equilibrium force."""
-        l_ce0 = self.ce_fraction * l_mtu0
-        stretch = self.l_mtu_m - self.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
-        force = tendon_force_length_sawicki2016(stretch, self.f_max, k_see)
-        swing = np.flatnonzero(self.passive_swing() & (force > 0.0))  # a slack tendon carries nothing to cap
-        if swing.size:
-            # the fibre follows the profile where that leaves the tendon slack, and is held at the passive
-            # equilibrium where the profile would stretch it: F = min(F_profile, F_passive), the
-            # equilibrium solved only where it is the smaller
-            p = self.parameters(l_mtu0, k_see)
-            binds = swing[passive_binds(p, self.l_mtu_m[swing], force[swing])]
-            if binds.size:
-                passive = passive_equilibrium_force(p, self.l_mtu_m[binds])
-                force[binds] = np.minimum(force[binds], passive)
-        return force * self.moment_arm_m
+        return stride_moments([self], l_mtu0, k_see)[0]
 
     def slack_gap(self, l_mtu0: float) -> float:
         """How far (m) the tendon is from being taut at its longest over the fitted points (> 0: never taut)."""
         l_ce0 = self.ce_fraction * l_mtu0
         stretch = self.l_mtu_m - self.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
         return float(-stretch[self.moment_net_nm > 0].max())
+
+
+def stride_moments(problems: Sequence[FitProblem], l_mtu0: float, k_see: float) -> list[np.ndarray]:
+    """:meth:`FitProblem.moment` of each problem at one candidate morphology (L_MTU0 in m, K_SEE in N/m).
+
+    The fibre follows the CE profile where that leaves the tendon slack, and is held at the passive
+    equilibrium where the profile would stretch it in a passive swing: F = min(F_profile, F_passive),
+    the equilibrium solved only where it is the smaller. The problems' equilibria at one muscle are
+    solved in one call: the solve is element by element (each point's doubles are those of a solve of
+    its own), and on a swing's 10-30 points numpy's cost per call, not per point, is most of its time,
+    so a subject-level fit over three strides takes about a third of the time in it."""
+    forces, binds, by_muscle = [], [], {}
+    for j, prob in enumerate(problems):
+        l_ce0 = prob.ce_fraction * l_mtu0
+        stretch = prob.l_mtu_m - prob.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
+        force = tendon_force_length_sawicki2016(stretch, prob.f_max, k_see)
+        swing = np.flatnonzero(prob.passive_swing() & (force > 0.0))  # a slack tendon carries nothing to cap
+        forces.append(force)
+        binds.append(swing[:0])
+        if swing.size:
+            p = prob.parameters(l_mtu0, k_see)
+            binds[j] = swing[passive_binds(p, prob.l_mtu_m[swing], force[swing])]
+            if binds[j].size:
+                by_muscle.setdefault(p, []).append(j)
+    for p, members in by_muscle.items():
+        passive = passive_equilibrium_force(p, np.concatenate([problems[j].l_mtu_m[binds[j]] for j in members]))
+        for j, part in zip(members, np.split(passive, np.cumsum([binds[j].size for j in members])[:-1])):
+            forces[j][binds[j]] = np.minimum(forces[j][binds[j]], part)
+    return [force * prob.moment_arm_m for force, prob in zip(forces, problems)]
 
 
 #: How the fit and the strain-mode stride treat swing (after the data's toe-off), an explicit choice:

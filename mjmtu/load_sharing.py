@@ -111,7 +111,9 @@ def passive_equilibrium_force(p: MuscleTendonParameters, l_mtu_m: ArrayLike, ite
     zero below L_CE0 the force that brings the fibre to L_CE0 (where h jumps). The halvings then start
     from a bracket 2^-40 to 2^-20 of the root wide instead of the whole one: about half the work. Both
     end on the adjacent doubles where the computed h changes sign; tests check that they give the same
-    doubles (``narrow=False`` is the plain bisection).
+    doubles (``narrow=False`` is the plain bisection). So each point's answer is the one a solve of its
+    own gives, whatever else is in the call: callers solve several strides' points in one call
+    (:func:`mjmtu.fit.stride_moments`), as numpy's cost per call dominates on a few dozen points.
     """
     l_mtu = np.asarray(l_mtu_m, dtype=float)
     zero = np.zeros_like(l_mtu)

@@ -27,7 +27,7 @@ from .ce_profiles import (CE_PROFILE_OPTIONS, FIXED_PROFILE_PARAMETERS, INFORMED
                           knot_basis)
 from .data import StrainProfile, StrideData, synthetic_soleus_strain
 from .errors import InputError
-from .fit import FitProblem, FitResult, RmseSettings, evaluate, fit_problem
+from .fit import FitProblem, FitResult, RmseSettings, conditional_rmse, evaluate, fit_problem, stride_moments
 from .model import ShankFootModel
 from .mtu import MuscleTendonParameters, X_BIO_SAWICKI2016
 
@@ -150,8 +150,10 @@ def _unpack(x: np.ndarray, n: int, option: str) -> tuple[float, float, list[Info
     return float(x[0] * scale[0]), float(x[1] * scale[1]), profiles
 
 
-def _stride_objective(problem: FitProblem, l_mtu0: float, k_see: float, settings: RmseSettings) -> float:
-    return evaluate(problem, l_mtu0, k_see, settings) + max(problem.slack_gap(l_mtu0), 0.0) * 1e3
+def _stride_objective(problem: FitProblem, moment_nm: np.ndarray, l_mtu0: float, settings: RmseSettings) -> float:
+    # evaluate(problem, l_mtu0, k_see, settings) from the candidate's moment, plus the slack-gap term
+    return (conditional_rmse(moment_nm, problem.moment_net_nm, problem.percent_stride, settings)
+            + max(problem.slack_gap(l_mtu0), 0.0) * 1e3)
 
 
 def fit_tendon(
@@ -188,7 +190,9 @@ def fit_tendon(
 
     def objective(x: np.ndarray) -> float:
         l_mtu0, k_see, profiles = _unpack(full(x), n, option)
-        return sum(_stride_objective(s.with_profile(p), l_mtu0, k_see, settings) for s, p in zip(strides, profiles))
+        problems = [s.with_profile(p) for s, p in zip(strides, profiles)]
+        return sum(_stride_objective(prob, moment, l_mtu0, settings)
+                   for prob, moment in zip(problems, stride_moments(problems, l_mtu0, k_see)))
 
     starts = list(starts) if starts else [(X_BIO_SAWICKI2016.l_mtu0, X_BIO_SAWICKI2016.k_see, None)]
     best, nfev, nit = None, 0, 0

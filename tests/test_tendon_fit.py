@@ -10,7 +10,7 @@ import pytest
 
 from mjmtu.ce_profiles import INFORMED_BOUNDS, InformedProfileParameters
 from mjmtu.errors import InputError
-from mjmtu.fit import evaluate, fit_morphology
+from mjmtu.fit import evaluate, fit_morphology, stride_moments
 from mjmtu.model import load_model
 from mjmtu.population import load_moore2015_trial
 from mjmtu.tendon_fit import fit_tendon, profile_stride
@@ -108,3 +108,24 @@ def test_holding_k_see_profiles_the_objective(strides):
         assert held.objective > free.objective + 0.5  # measured +1.2 to +1.4 N·m on these two strides
     with pytest.raises(InputError, match="hold_k_see"):
         fit_tendon(strides, "fixed", hold_k_see=-1.0)
+
+
+def test_several_strides_solved_together_give_each_strides_own_moment(strides):
+    # the subject-level objective solves its strides' passive swings in one call: each stride's moment
+    # must be the one it has alone, bit for bit, also beside a stride with another S3 reading (another muscle)
+    from mjmtu.load_sharing import passive_binds
+
+    other = replace(strides[0].problem, fl_passive_reading="as_printed")
+    problems = [strides[0].with_profile(InformedProfileParameters(0.84, 0.78)), other,
+                strides[1].with_profile(InformedProfileParameters(0.88, 0.80)), strides[1].problem]
+    for l_mtu0, k_see in ((0.366, 315.4e3), (0.36, 250e3), (0.372, 420e3)):
+        joint = stride_moments(problems, l_mtu0, k_see)
+        assert all(np.array_equal(a, prob.moment(l_mtu0, k_see)) for a, prob in zip(joint, problems))
+    # and the passive equilibrium binds in every stride there (the part solved together)
+    from mjmtu.curves import tendon_force_length_sawicki2016
+
+    for prob in problems:
+        p = prob.parameters(0.366, 315.4e3)
+        force = tendon_force_length_sawicki2016(prob.l_mtu_m - prob.l_ce_norm * p.l_ce0 - p.l_see0, p.f_max, p.k_see)
+        swing = prob.passive_swing() & (force > 0.0)
+        assert passive_binds(p, prob.l_mtu_m[swing], force[swing]).sum() >= 5
