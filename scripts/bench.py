@@ -51,7 +51,8 @@ shared machine falls on both (in rotating order, so none always runs first). Wha
   Moore 2015 trial, all 35 trials; not the per-subject stage) on a warmed process pool of all cores;
   study_trials_per_s_serial the same in this process.
 - dask_to_pool: the same study (--study-trials of them) on a warmed 2-worker dask LocalCluster / on a warmed
-  2-worker process pool, paired by round (when dask.distributed is installed: `pip install .[dask]`).
+  2-worker process pool, paired by round, 7 rounds (when dask.distributed is installed: `pip install .[dask]`).
+  With 3 rounds it moved by +-0.15 between runs.
 - opensim_stride_ms, ratio_opensim_to_forward (when opensim is importable; `pip install .[bench]`):
   the same 1-DOF stride in OpenSim 4.6 (scripts/opensim_peer.py) at its matched accuracy (force within
   0.5 % of its own converged run), recording the force at every 1 ms like mjmtu's stride.
@@ -441,7 +442,7 @@ def main(argv: list[str] | None = None) -> int:
         out["sweep_inverse_1000_s"] = median_s(lambda: run_sweep(fitted, stride, np.linspace(0, 400, 1000), forward=False), 5)
         out["sweep_forward_17_s"] = median_s(lambda: run_sweep(fitted, stride, np.arange(0, 401, 25.0), forward=True), 3)
     out.update(bench_batch(fitted, stride, activation, args.batch_tasks, max(5, args.repeats // 3)))
-    out.update(bench_study(args.study_trials, 3))
+    out.update(bench_study(args.study_trials, 7))
     if not args.no_opensim and not args.only_study:
         try:
             out.update(bench_opensim(ref.time_s, ref.ankle_angle_rad, activation, out["stride_forward_ms"], 5))
