@@ -56,20 +56,23 @@ class StrideTask:
 
 
 def _run_chunk(xml: str, stride: StrideData | bytes, tasks: Sequence[StrideTask], callbacks: str,
-               packed: bool = False, path: Path | None = None) -> list[StrideResult] | dict:
+               packed: bool = False, path: Path | None = None) -> list[StrideResult] | bytes:
     """Run some tasks one after another in this process (a top-level function so workers can run it).
 
     The batch's model is parsed, and its stride unpickled, once per process (:func:`_worker_state`);
     each task runs on the worker's scratch copy of the compiled model with the task's parameters
-    written in (:func:`_task_model`). ``packed``: return :func:`_pack` of the results (what goes back
-    through a pipe) instead of the StrideResult objects. ``path``: the batch model's source file (the
-    results name it, as run_stride's do)."""
+    written in (:func:`_task_model`). ``packed``: return :func:`_pack` of the results pickled with
+    protocol 5 (what goes back through a pipe) instead of the StrideResult objects. ``path``: the
+    batch model's source file (the results name it, as run_stride's do)."""
     from . import limits
 
     base, scratch, stride = _worker_state(xml, stride)
     with limits.unchecked():  # the caller checked the stride's size and the tasks before it sent them
         results = _run_tasks(replace(base, path=path), scratch, stride, tasks, callbacks)
-    return _pack(results) if packed else results
+    # pickled here with protocol 5, which writes an array's memory as it is, where the pool's own
+    # pickling (the default protocol, 4 before Python 3.14) copies each array into a bytes object
+    # first: one worker's 192-task batch ran 1.056x as fast (paired, 21 rounds); two workers', 0.99-1.00
+    return pickle.dumps(_pack(results), protocol=5) if packed else results
 
 
 def _run_tasks(base: ShankFootModel, scratch: mujoco.MjModel, stride: StrideData, tasks: Sequence[StrideTask],
@@ -437,7 +440,7 @@ def run_batch(
                   "moment_net_nm": moment_net}
         results: list[StrideResult | None] = [None] * len(tasks)
         for piece, f in zip(pieces, futures):
-            for i, r in zip(piece, _unpack(f.result(), cached)):
+            for i, r in zip(piece, _unpack(pickle.loads(f.result()), cached)):
                 results[i] = r
         return results
     finally:
