@@ -28,10 +28,15 @@ MAX_JOBS = 64
 #:   off glibc's adaptive mmap threshold, so every array over 128 KiB is a fresh mmap with page faults
 #:   (12x slower allocation in the workers, about a third of a study's time there);
 #: - no statistical profiler in the workers (a thread sampling the task's stack every 10 ms; there is
-#:   no dashboard to show it).
+#:   no dashboard to show it);
+#: - a worker holds one task at a time (worker-saturation 1.0; dask's default 1.1 rounds up to two
+#:   with one thread), as a process pool's workers do: a study's trials differ in cost, and
+#:   with two a worker a pair of costly ones could end up on one worker while the other waited at the
+#:   end. The 8-trial study on 2 workers took 1.03 of the pool's time against 1.17 (paired, 15 rounds).
 LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     "distributed.worker.profile.enabled": False,
+    "distributed.scheduler.worker-saturation": 1.0,
 }
 
 

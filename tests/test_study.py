@@ -161,6 +161,16 @@ def test_local_cluster_gives_byte_identical_results(pool_study, tmp_path, distri
         assert (tmp_path / name).read_bytes() == (out / name).read_bytes()
 
 
+def test_mjmtus_local_cluster_hands_a_worker_one_task_at_a_time(distributed):
+    # worker-saturation 1.0 (mjmtu.engines.LOCAL_CLUSTER_CONFIG), read off the running scheduler: dask's
+    # default 1.1 gives each one-thread worker two of the study's unequal tasks at once
+    from mjmtu.engines import open_engine
+
+    with open_engine(2, local_cluster=True) as engine:
+        client = engine.executor._client
+        assert client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.WORKER_SATURATION) == 1.0
+
+
 def test_a_worker_killed_mid_study_is_replaced_and_results_are_identical(pool_study, tmp_path, distributed):
     from mjmtu.engines import KillWorkerOnce
 
