@@ -213,14 +213,20 @@ def test_passive_equilibrium_stops_early_with_the_same_bits(reading):
                                   equal_nan=True)
 
 
+def _random_muscles(rng, n: int, reading: str):
+    """n lumped plantarflexors of random morphology (L_MTU0 0.33-0.39 m, K_SEE 150-800 N/mm), drawn as
+    the loop asks for them (so draws in the loop's body come between)."""
+    for _ in range(n):
+        yield mtu.MuscleTendonParameters.from_morphology(rng.uniform(0.33, 0.39), rng.uniform(150e3, 800e3),
+                                                         fl_passive_reading=reading)
+
+
 @pytest.mark.parametrize("reading", ["as_printed", "zero_below_l_ce0"])
 def test_the_passive_equilibrium_is_solved_point_by_point(reading):
     # a solve over several strides' lengths at once (mjmtu.fit.stride_moments) must give each point the
     # doubles of a solve of its own part: a point's answer may not depend on the others in the call
     rng = np.random.default_rng(17)
-    for _ in range(20):
-        p = mtu.MuscleTendonParameters.from_morphology(rng.uniform(0.33, 0.39), rng.uniform(150e3, 800e3),
-                                                       fl_passive_reading=reading)
+    for p in _random_muscles(rng, 20, reading):
         parts = [p.l_see0 + p.l_ce0 * rng.uniform(0.9, lim, rng.integers(1, 40)) for lim in (1.1, 1.4, 1.9)]
         joint = passive_equilibrium_force(p, np.concatenate(parts))
         assert np.array_equal(joint, np.concatenate([passive_equilibrium_force(p, part) for part in parts]))
@@ -237,9 +243,7 @@ def test_the_narrowed_bisection_gives_the_plain_bisections_bits(reading):
     from mjmtu.load_sharing import _narrowed_bracket
 
     rng = np.random.default_rng(11)
-    for _ in range(25):
-        p = mtu.MuscleTendonParameters.from_morphology(rng.uniform(0.33, 0.39), rng.uniform(150e3, 800e3),
-                                                       fl_passive_reading=reading)
+    for p in _random_muscles(rng, 25, reading):
         lengths = p.l_see0 + p.l_ce0 * rng.uniform(0.7, 1.9, 400)
         narrowed = passive_equilibrium_force(p, lengths)
         assert np.array_equal(narrowed, passive_equilibrium_force(p, lengths, narrow=False))
