@@ -135,14 +135,15 @@ def stride_moments(problems: Sequence[FitProblem], l_mtu0: float, k_see: float) 
         stretch = prob.l_mtu_m - prob.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
         force = tendon_force_length_sawicki2016(stretch, prob.f_max, k_see)
         swing = np.flatnonzero(prob.passive_swing() & (force > 0.0))  # a slack tendon carries nothing to cap
-        forces.append(force)
-        binds.append(swing[:0])
+        bound = swing[:0]
         if swing.size:
             p = prob.parameters(l_mtu0, k_see)
-            binds[j] = swing[passive_binds(p, prob.l_mtu_m[swing], force[swing])]
-            if binds[j].size:
+            bound = swing[passive_binds(p, prob.l_mtu_m[swing], force[swing])]
+            if bound.size:
                 by_muscle.setdefault(p, []).append(j)
-    for p, members in by_muscle.items():
+        forces.append(force)
+        binds.append(bound)
+    for p, members in by_muscle.items():  # one solve per muscle (the problems' readings may differ)
         passive = passive_equilibrium_force(p, np.concatenate([problems[j].l_mtu_m[binds[j]] for j in members]))
         for j, part in zip(members, np.split(passive, np.cumsum([binds[j].size for j in members])[:-1])):
             forces[j][binds[j]] = np.minimum(forces[j][binds[j]], part)
