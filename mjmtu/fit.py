@@ -113,11 +113,14 @@ class FitProblem:
         at the CE profile's fibre length; in a passive swing at most the MTU's passive equilibrium force."""
         return stride_moments([self], l_mtu0, k_see)[0]
 
+    def tendon_stretch(self, l_mtu0: float) -> np.ndarray:
+        """L_SEE - L_SEE0 (m) over the stride with the fibre at the CE profile, for a candidate L_MTU0 (m)."""
+        l_ce0 = self.ce_fraction * l_mtu0
+        return self.l_mtu_m - self.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
+
     def slack_gap(self, l_mtu0: float) -> float:
         """How far (m) the tendon is from being taut at its longest over the fitted points (> 0: never taut)."""
-        l_ce0 = self.ce_fraction * l_mtu0
-        stretch = self.l_mtu_m - self.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
-        return float(-stretch[self.moment_net_nm > 0].max())
+        return float(-self.tendon_stretch(l_mtu0)[self.moment_net_nm > 0].max())
 
 
 def stride_moments(problems: Sequence[FitProblem], l_mtu0: float, k_see: float) -> list[np.ndarray]:
@@ -131,9 +134,7 @@ def stride_moments(problems: Sequence[FitProblem], l_mtu0: float, k_see: float) 
     so a subject-level fit over three strides takes about a third of the time in it."""
     forces, binds, by_muscle = [], [], {}
     for j, prob in enumerate(problems):
-        l_ce0 = prob.ce_fraction * l_mtu0
-        stretch = prob.l_mtu_m - prob.l_ce_norm * l_ce0 - (l_mtu0 - l_ce0)
-        force = tendon_force_length_sawicki2016(stretch, prob.f_max, k_see)
+        force = tendon_force_length_sawicki2016(prob.tendon_stretch(l_mtu0), prob.f_max, k_see)
         swing = np.flatnonzero(prob.passive_swing() & (force > 0.0))  # a slack tendon carries nothing to cap
         bound = swing[:0]
         if swing.size:
